@@ -1,4 +1,4 @@
-"""Train, evaluate and plot RMP² and neural-net policies on the point-reach task.
+"""Train, evaluate and plot RMP² and neural-net policies on the point-reach and planar-arm tasks.
 
     python train.py                                  # short default run: NPG + RMP2Policy, then evaluate and plot
     python train.py train --policy nn --seeds 0 1 2 3 --workers 2 --iterations 100
@@ -7,11 +7,12 @@
     python train.py evaluate runs/default/npg-rmp2-seed0/model.zip --eval-episodes 200
     python train.py plot runs/default --out runs/default/curves.png
     python train.py experiment --iterations 500 --seeds 0 1 2 3 4 5 6 7 --workers 2 --out runs/paper
+    python train.py experiment --env sb3_rmp2/PlanarArmReach-v0 --iterations 150 --seeds 0 1 2 --out runs/arm
 
 Every run writes, under ``<out>/<algorithm>-<policy>-seed<k>/``: ``model.zip``, ``checkpoint.zip``
 (atomic, every ``--checkpoint-every`` iterations and on Ctrl-C), ``progress*.csv`` and
-TensorBoard logs (SB3's logger), ``evaluation.json`` (in and out of distribution),
-``learning_curve.png`` and ``trajectories.png``.
+TensorBoard logs (SB3's logger), ``evaluation.json`` (point reach: in and out of distribution;
+the arm: its one task distribution), ``learning_curve.png`` and ``trajectories.png``.
 """
 
 from __future__ import annotations
@@ -29,6 +30,8 @@ from typing import Any
 import numpy as np
 
 POINT_REACH_IDS = {"sb3_rmp2/PointReach-v0": "train", "sb3_rmp2/PointReachOOD-v0": "ood"}
+ARM_ID = "sb3_rmp2/PlanarArmReach-v0"
+PLOT_EXTENT = {ARM_ID: 0.8}  # half-width of trajectory plots; point reach: 10
 ALGORITHMS = ("npg", "ppo", "trpo", "a2c")
 POLICIES = ("rmp2", "nn")
 PAPER_RETURNS = {"npg-rmp2": -37.90, "npg-nn": -1187.66}  # paper Sec. 4, after 500 iterations
@@ -54,7 +57,8 @@ class TrainConfig:
     device: str = field(default="cpu", metadata={"help": "torch device (cpu, cuda, auto)"})
     preset: str | None = field(default=None, metadata={"help": "'paper': the paper's iterations and settings"})
     training_collision_check: str = field(
-        default="sampled", metadata={"help": "sampled (paper's training mode, penalty 1000) or full (penalty 100)"}
+        default="sampled",
+        metadata={"help": "point reach: sampled (paper's training mode, penalty 1000) or full (penalty 100)"},
     )
     step_size: float | None = field(default=None, metadata={"help": "NPG step size (default 0.1 rmp2, 0.05 nn)"})
     log_std_init: float | None = field(default=None, metadata={"help": "initial log std of the acceleration"})
@@ -94,37 +98,47 @@ initial standard deviations per policy are the NPG defaults below (0.1 / 0.0 and
 
 # --- building a model ---------------------------------------------------------------------------
 def make_env(config: TrainConfig, seed: int):
-    """The training vector env: the native one for point-reach ids, SB3's make_vec_env otherwise."""
+    """The training vector env: the native batched one for our ids, SB3's make_vec_env otherwise."""
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import VecMonitor
 
-    from sb3_rmp2.vec_env import PointReachVecEnv
+    from sb3_rmp2.vec_env import PlanarArmVecEnv, PointReachVecEnv
 
     if config.env in POINT_REACH_IDS:
         env = PointReachVecEnv(
             config.n_envs, variant=POINT_REACH_IDS[config.env], collision_check=config.training_collision_check
         )
-        env.seed(seed)
-        return VecMonitor(env)
-    return make_vec_env(config.env, n_envs=config.n_envs, seed=seed)
+    elif config.env == ARM_ID:
+        env = PlanarArmVecEnv(config.n_envs)
+    else:
+        return make_vec_env(config.env, n_envs=config.n_envs, seed=seed)
+    env.seed(seed)
+    return VecMonitor(env)
 
 
 def make_model(config: TrainConfig, seed: int, env, log_directory: Path):
     from stable_baselines3.common.logger import configure
 
     import sb3_rmp2
-    from envs import DEFAULT_SPEC
+    from sb3_rmp2.graphs import PlanarArmGraph
 
+    # Acceleration per unit of action, from the env's published spec (50 point reach, 10 the arm).
+    action_scale = env.get_attr("task_spec")[0].action_scale if config.env in (*POINT_REACH_IDS, ARM_ID) else 1.0
     if config.policy == "rmp2":
         policy = "RMP2Policy"
         graph_kwargs = dict(backend="forward", compile=True) if config.compile else dict(backend=config.backend)
         policy_kwargs: dict[str, Any] = dict(log_std_init=0.0, graph_kwargs=graph_kwargs)
+        if config.env == ARM_ID:
+            if config.compile:
+                raise ValueError("--compile is implemented for the point-reach graph only")
+            graph_kwargs["spec"] = env.get_attr("task_spec")[0]
+            policy_kwargs["graph_class"] = PlanarArmGraph
     else:
         policy = "MlpPolicy"
-        policy_kwargs = dict(sb3_rmp2.MLP_BASELINE_KWARGS)
+        policy_kwargs = sb3_rmp2.mlp_baseline_kwargs(action_scale)
     if config.log_std_init is not None:
         # RMP2Policy takes the log std of the acceleration; MlpPolicy's is in units of the normalised action.
-        shift = 0.0 if config.policy == "rmp2" else float(np.log(DEFAULT_SPEC.action_scale))
+        shift = 0.0 if config.policy == "rmp2" else float(np.log(action_scale))
         policy_kwargs["log_std_init"] = config.log_std_init - shift
     batch = config.n_envs * config.n_steps
     common = dict(n_steps=config.n_steps, gamma=config.gamma, gae_lambda=config.gae_lambda, stats_window_size=config.n_envs)
@@ -208,25 +222,38 @@ def train_run(config: TrainConfig, seed: int) -> dict[str, Any]:
         training_episodes=collisions.total_episodes,
         compile_seconds=getattr(model.policy.action_net, "compile_seconds", None),
     )
-    if config.env in POINT_REACH_IDS:
-        summary["evaluation"] = evaluate_and_plot(model, directory, config.eval_episodes, seed)
+    if evaluation_suite(config.env):
+        summary["evaluation"] = evaluate_and_plot(model, config.env, directory, config.eval_episodes, seed)
     atomic_write_json(summary, directory / "summary.json")
     return summary
 
 
-def evaluate_and_plot(model, directory: Path, episodes: int, seed: int) -> dict[str, Any]:
-    from sb3_rmp2.evaluation import evaluate_point_reach
+def evaluation_suite(env_id: str) -> dict[str, Any]:
+    """How a model trained on ``env_id`` is evaluated: label -> ``evaluate(model, *, episodes, seed,
+    keep_trajectories)``; point reach in and out of distribution, the arm on its tasks, others not."""
+    from functools import partial
+
+    from sb3_rmp2.evaluation import evaluate_planar_arm, evaluate_point_reach
+
+    if env_id in POINT_REACH_IDS:
+        return {variant: partial(evaluate_point_reach, variant=variant) for variant in ("train", "ood")}
+    if env_id == ARM_ID:
+        return {"arm": evaluate_planar_arm}
+    return {}
+
+
+def evaluate_and_plot(model, env_id: str, directory: Path, episodes: int, seed: int) -> dict[str, Any]:
     from sb3_rmp2.plots import plot_learning_curves, plot_trajectories, read_progress
 
     results = {}
     panels = []
-    for variant in ("train", "ood"):
-        evaluation = evaluate_point_reach(model, variant, episodes, seed=10_000, keep_trajectories=2)
+    for variant, evaluate in evaluation_suite(env_id).items():
+        evaluation = evaluate(model, episodes=episodes, seed=10_000, keep_trajectories=2)
         results[variant] = evaluation.summary()
         for index, trajectory in enumerate(evaluation.trajectories):
             panels.append((f"{variant} task {index}", {f"seed {seed}": [trajectory]}))
     (directory / "evaluation.json").write_text(json.dumps(results, indent=2))
-    plot_trajectories(panels, directory / "trajectories.png")
+    plot_trajectories(panels, directory / "trajectories.png", PLOT_EXTENT.get(env_id, 10.0))
     plot_learning_curves({directory.name: [read_progress(directory)]}, directory / "learning_curve.png")
     return results
 
@@ -260,6 +287,12 @@ def algorithm_class(name: str):
     return {"npg": NPG, "ppo": PPO, "trpo": TRPO, "a2c": A2C}[name]
 
 
+def run_env_id(model_path: Path) -> str:
+    """The env a saved model was trained on, from the config.json beside it (point reach if none)."""
+    config_path = Path(model_path).parent / "config.json"
+    return json.loads(config_path.read_text())["env"] if config_path.exists() else "sb3_rmp2/PointReach-v0"
+
+
 def load_run_model(model_path: Path, algorithm: str | None = None):
     """Load a saved model; the algorithm comes from the config.json train.py writes beside it."""
     model_path = Path(model_path)
@@ -276,10 +309,9 @@ def load_run_model(model_path: Path, algorithm: str | None = None):
 
 
 def evaluate_command(model_path: Path, episodes: int, seed: int, algorithm: str | None = None) -> dict[str, Any]:
-    from sb3_rmp2.evaluation import evaluate_point_reach
-
     model = load_run_model(model_path, algorithm)
-    results = {variant: evaluate_point_reach(model, variant, episodes, seed=seed).summary() for variant in ("train", "ood")}
+    suite = evaluation_suite(run_env_id(model_path))
+    results = {variant: evaluate(model, episodes=episodes, seed=seed).summary() for variant, evaluate in suite.items()}
     print(json.dumps(results, indent=2))
     return results
 
@@ -292,11 +324,17 @@ def plot_command(directories: list[Path], out: Path) -> None:
         for run in sorted(p.parent for p in Path(directory).glob("*/config.json")) or [Path(directory)]:
             label = json.loads((run / "config.json").read_text())
             runs.setdefault(f"{label['algorithm']}-{label['policy']}", []).append(read_progress(run))
-    plot_learning_curves(runs, out, title="point reach: return per iteration")
+            env_id = label["env"]
+    plot_learning_curves(runs, out, title=f"{short_name(env_id)}: return per iteration")
     print(f"wrote {out}")
 
 
 EXPERIMENT = ["npg-rmp2", "npg-nn", "ppo-rmp2", "ppo-nn"]
+
+
+def short_name(env_id: str) -> str:
+    """``"sb3_rmp2/PlanarArmReach-v0"`` -> ``"PlanarArmReach-v0"``, for plot titles."""
+    return env_id.split("/")[-1]
 
 
 def experiment_command(config: TrainConfig, configurations: list[str] = EXPERIMENT) -> dict[str, Any]:
@@ -304,9 +342,9 @@ def experiment_command(config: TrainConfig, configurations: list[str] = EXPERIME
 
     Writes ``summary.json`` / ``summary.csv`` (per configuration, over seeds), ``learning_curves.png``
     (Figure 2 style) and ``trajectories.png`` (Figure 1 style: 4 seeds of each NPG policy on two
-    tasks in and two out of distribution) under ``--out``.
+    tasks of each evaluation: point reach in and out of distribution, the arm's end effector on its
+    tasks) under ``--out``.
     """
-    from sb3_rmp2.evaluation import evaluate_point_reach
     from sb3_rmp2.plots import plot_learning_curves, plot_trajectories, read_progress
 
     out = Path(config.out)
@@ -328,7 +366,7 @@ def experiment_command(config: TrainConfig, configurations: list[str] = EXPERIME
             / max(1, sum(s["training_episodes"] for s in summaries)),
             wall_seconds_per_run=float(np.mean([s["wall_seconds"] for s in summaries])),
         )
-        for variant in ("train", "ood"):
+        for variant in evaluation_suite(config.env):
             evaluations = [s["evaluation"][variant] for s in summaries]
             row[f"eval_{variant}_return_median"] = float(np.median([e["mean_return"] for e in evaluations]))
             row[f"eval_{variant}_success_rate"] = float(np.mean([e["success_rate"] for e in evaluations]))
@@ -340,22 +378,26 @@ def experiment_command(config: TrainConfig, configurations: list[str] = EXPERIME
     lines += [",".join([name, *(f"{row[c]:.6g}" for c in columns)]) for name, row in table.items()]
     (out / "summary.csv").write_text("\n".join(lines) + "\n")
     curves = {name: [read_progress(Path(s["directory"])) for s in summaries] for name, summaries in all_summaries.items()}
-    plot_learning_curves(curves, out / "learning_curves.png", title="point reach, training return", paper_values=PAPER_RETURNS)
+    paper = PAPER_RETURNS if config.env in POINT_REACH_IDS else None
+    title = f"{short_name(config.env)}, training return"
+    plot_learning_curves(curves, out / "learning_curves.png", title=title, paper_values=paper)
+    shown = [name for name in ("npg-rmp2", "npg-nn") if name in all_summaries] or list(all_summaries)[:2]
+    labels = {"train": "in distribution", "ood": "out of distribution", "arm": "arm"}
     panels = []
-    for variant in ("train", "ood"):
+    for variant, evaluate in evaluation_suite(config.env).items():
         for task in range(2):
-            by_policy = {}
-            for name in [name for name in ("npg-rmp2", "npg-nn") if name in all_summaries]:
-                by_policy[name] = [
-                    evaluate_point_reach(
-                        load_run_model(Path(s["directory"]) / "model.zip"), variant, 1, seed=20_000 + task, keep_trajectories=1
+            by_policy = {
+                name: [
+                    evaluate(
+                        load_run_model(Path(s["directory"]) / "model.zip"), episodes=1, seed=20_000 + task, keep_trajectories=1
                     ).trajectories[0]
                     for s in all_summaries[name][:4]
                 ]
-            if by_policy:
-                panels.append((f"{'in' if variant == 'train' else 'out of'} distribution, task {task}", by_policy))
+                for name in shown
+            }
+            panels.append((f"{labels.get(variant, variant)}, task {task}", by_policy))
     if panels:
-        plot_trajectories(panels, out / "trajectories.png")
+        plot_trajectories(panels, out / "trajectories.png", PLOT_EXTENT.get(config.env, 10.0))
     print(json.dumps(table, indent=2))
     print(f"wrote {out}/summary.json, summary.csv, learning_curves.png, trajectories.png")
     return table

@@ -13,10 +13,11 @@ from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
 
-from envs.planar_arm import PlanarArmConfig, PlanarArmEnv, PlanarArmSpec
+from envs.planar_arm import PlanarArmEnv
+from envs.planar_arm_core import PlanarArmConfig
 from envs.point_reach import PointReachEnv
 from envs.point_reach_core import OUT_OF_DISTRIBUTION, TRAINING, VARIANTS, PointReachConfig
-from envs.spec import DEFAULT_SPEC, PLACEHOLDER_RADIUS, PointReachSpec
+from envs.spec import DEFAULT_SPEC, PLACEHOLDER_RADIUS, PlanarArmSpec, PointReachSpec
 
 __all__ = [
     "DEFAULT_SPEC",

@@ -2,122 +2,55 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
 
+from envs.planar_arm_core import (
+    ArmTasks,
+    PlanarArmConfig,
+    apply_reset_options,
+    joint_positions,
+    observe,
+    sample_task,
+    segment_distances,
+    step_tasks,
+)
 from envs.point_reach_core import check_actions
-from envs.rendering import render_scene
-from envs.spec import PLACEHOLDER_RADIUS
+from envs.rendering import render_arm
+from envs.spec import PlanarArmSpec
 
-__all__ = ["PlanarArmConfig", "PlanarArmEnv", "PlanarArmSpec", "joint_positions", "segment_distances"]
-
-
-@dataclass(frozen=True)
-class PlanarArmSpec:
-    """Observation layout ``[q (N), qd (N), goal (2), K x (centre x, centre y, radius)]`` and action scale."""
-
-    n_links: int = 3
-    max_obstacles: int = 3
-    action_scale: float = 10.0
-    """Joint acceleration per unit of action."""
-    link_length: float = 0.25
-
-    @property
-    def joint_angles(self) -> slice:
-        return slice(0, self.n_links)
-
-    @property
-    def joint_velocities(self) -> slice:
-        return slice(self.n_links, 2 * self.n_links)
-
-    @property
-    def goal(self) -> slice:
-        return slice(2 * self.n_links, 2 * self.n_links + 2)
-
-    @property
-    def obstacles(self) -> slice:
-        start = 2 * self.n_links + 2
-        return slice(start, start + 3 * self.max_obstacles)
-
-    @property
-    def size(self) -> int:
-        return self.obstacles.stop
-
-    def obstacle_centers(self, observation):
-        """``(..., size) -> (..., K, 2)``."""
-        table = observation[..., self.obstacles]
-        return table.reshape(*table.shape[:-1], self.max_obstacles, 3)[..., :2]
-
-    def obstacle_radii(self, observation):
-        """``(..., size) -> (..., K)``; placeholders are -1."""
-        table = observation[..., self.obstacles]
-        return table.reshape(*table.shape[:-1], self.max_obstacles, 3)[..., 2]
+__all__ = [
+    "PlanarArmConfig",
+    "PlanarArmEnv",
+    "PlanarArmSpec",
+    "action_space",
+    "joint_positions",
+    "observation_space",
+    "segment_distances",
+]
 
 
-@dataclass(frozen=True)
-class PlanarArmConfig:
-    """Constants of the arm task."""
-
-    n_links: int = 3
-    """Links (and revolute, continuous joints)."""
-    link_length: float = 0.25
-    """Length of every link, metres."""
-    dt: float = 0.1
-    """Control period, seconds."""
-    substeps: int = 10
-    """Collision sub-frames per step (joint angles interpolated linearly)."""
-    horizon: int = 100
-    """Steps per episode (10 s)."""
-    max_obstacles: int = 3
-    """Obstacle slots; every task has this many obstacles (fewer only if a placement fails)."""
-    radius_range: tuple[float, float] = (0.05, 0.1)
-    """Obstacle radii ~ U(low, high)."""
-    goal_radius: float = 0.75
-    """Goals ~ uniform on the disk of this radius (clipped to the arm's reach)."""
-    max_joint_speed: float = 1.0
-    """Joint velocities are clipped to [-max, max] (the follow-up's velocity limit)."""
-    max_joint_acceleration: float = 10.0
-    """Joint acceleration at full action."""
-    clearance: float = 0.05
-    """Obstacles keep this distance from the start configuration's links, the goal and the base."""
-    collision_penalty: float = 100.0
-    """Penalty per colliding step."""
-    goal_tolerance: float = 0.05
-    """Reached: end effector within this distance of the goal."""
-
-    def __post_init__(self) -> None:
-        if self.n_links < 1 or self.link_length <= 0 or self.max_obstacles < 0 or self.dt <= 0:
-            raise ValueError(f"invalid PlanarArmConfig: {self}")
-
-    @property
-    def task_spec(self) -> PlanarArmSpec:
-        return PlanarArmSpec(self.n_links, self.max_obstacles, self.max_joint_acceleration, self.link_length)
+def observation_space(config: PlanarArmConfig) -> gym.spaces.Box:
+    """Float32 box, tight per field: angles in ``[-pi, pi]``, speeds within the limit, goal and
+    obstacle centres within the reach, radii in ``[-1, max radius]`` (-1: empty slot)."""
+    spec = config.task_spec
+    low = np.empty(spec.size, dtype=np.float32)
+    high = np.empty(spec.size, dtype=np.float32)
+    low[spec.joint_angles], high[spec.joint_angles] = -np.pi, np.pi
+    low[spec.joint_velocities], high[spec.joint_velocities] = -config.max_joint_speed, config.max_joint_speed
+    low[spec.goal], high[spec.goal] = -config.reach, config.reach
+    obstacle_low = np.tile([-config.reach, -config.reach, -1.0], config.max_obstacles)
+    obstacle_high = np.tile([config.reach, config.reach, config.radius_range[1]], config.max_obstacles)
+    low[spec.obstacles], high[spec.obstacles] = obstacle_low, obstacle_high
+    return gym.spaces.Box(low, high, dtype=np.float32)
 
 
-def joint_positions(q: np.ndarray, link_length: float) -> np.ndarray:
-    """Forward kinematics: ``q (..., N)`` -> base, joints and end effector ``(..., N + 1, 2)``."""
-    angles = np.cumsum(q, axis=-1)
-    steps = link_length * np.stack((np.cos(angles), np.sin(angles)), axis=-1)
-    base = np.zeros((*q.shape[:-1], 1, 2))
-    return np.concatenate((base, np.cumsum(steps, axis=-2)), axis=-2)
-
-
-def segment_distances(points: np.ndarray, centers: np.ndarray) -> np.ndarray:
-    """Distance from each circle centre to each link segment.
-
-    :param points: joint positions ``(..., N + 1, 2)``.
-    :param centers: ``(K, 2)``.
-    :return: ``(..., N, K)``.
-    """
-    start, end = points[..., :-1, None, :], points[..., 1:, None, :]
-    direction = end - start
-    offset = centers - start
-    t = np.clip((offset * direction).sum(-1) / np.maximum((direction * direction).sum(-1), 1e-12), 0.0, 1.0)
-    closest = start + t[..., None] * direction
-    return np.linalg.norm(centers - closest, axis=-1)
+def action_space(config: PlanarArmConfig) -> gym.spaces.Box:
+    """Normalised: the joint acceleration is ``config.max_joint_acceleration * action``."""
+    return gym.spaces.Box(-1.0, 1.0, shape=(config.n_links,), dtype=np.float32)
 
 
 class PlanarArmEnv(gym.Env):
@@ -127,8 +60,9 @@ class PlanarArmEnv(gym.Env):
     ``Box(-1, 1, (N,))``: joint accelerations ``qdd = 10 * action`` (``task_spec.action_scale``).
 
     ## Observation Space
-    ``Box(2N + 2 + 3K,)`` float32: joint angles, joint velocities, goal, then
-    ``(centre x, centre y, radius)`` per obstacle slot (radius -1: empty), see :class:`PlanarArmSpec`.
+    ``Box(2N + 2 + 3K,)`` float32: joint angles (wrapped to ``[-pi, pi)``), joint velocities,
+    goal, then ``(centre x, centre y, radius)`` per obstacle slot (radius -1: empty), see
+    :class:`envs.spec.PlanarArmSpec`.
 
     ## Dynamics and Rewards
     ``q' = q + qd dt``, ``qd' = clip(qd + qdd dt, ±1)``, ``dt = 0.1``. Reward ``-|ee - g|`` minus
@@ -139,13 +73,16 @@ class PlanarArmEnv(gym.Env):
     3 x 0.25 m); 3 obstacles of radius U(0.05, 0.1) with centres uniform on that disk, each
     redrawn (up to 100 times, then left out) until it clears the start links, the goal and the
     base by 0.05, so every task starts collision-free with a free goal.
+    ``reset(options=...)`` fixes parts of it: ``q``, ``qd`` (N numbers), ``goal`` (2),
+    ``obstacles`` (up to K rows of centre x, centre y, radius).
 
     ## Episode End
     Truncation after 100 steps (``max_episode_steps``). ``info``: ``collision``,
     ``distance_to_goal``, ``is_success`` (within 0.05 of the goal).
 
     ## Arguments
-    Any field of :class:`PlanarArmConfig`; ``render_mode`` ``"rgb_array"`` or ``"human"``.
+    Any field of :class:`envs.planar_arm_core.PlanarArmConfig`; ``render_mode`` ``"rgb_array"``
+    or ``"human"``.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"], "render_fps": 10}
@@ -158,71 +95,55 @@ class PlanarArmEnv(gym.Env):
             raise TypeError(f"unknown PlanarArmEnv arguments {sorted(unknown)}; see PlanarArmConfig")
         self.config = replace(PlanarArmConfig(), **overrides)
         self.task_spec = self.config.task_spec
-        n, size = self.config.n_links, self.task_spec.size
-        bound = np.pi + self.config.horizon * self.config.dt * self.config.max_joint_speed + 1.0
-        self.observation_space = gym.spaces.Box(-bound, bound, shape=(size,), dtype=np.float32)
-        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
+        self.observation_space = observation_space(self.config)
+        self.action_space = action_space(self.config)
         self.render_mode = render_mode
-        self.q = np.zeros(n)
-        self.qd = np.zeros(n)
-        self.goal = np.zeros(2)
-        self.centers = np.zeros((self.config.max_obstacles, 2))
-        self.radii = np.full(self.config.max_obstacles, PLACEHOLDER_RADIUS)
+        self.tasks = ArmTasks.empty(1, self.config)
 
-    def _uniform_in_disk(self, radius: float) -> np.ndarray:
-        angle = self.np_random.uniform(0, 2 * np.pi)
-        return np.sqrt(self.np_random.uniform()) * radius * np.array([np.cos(angle), np.sin(angle)])
+    # The state of the one arm, for code (and tests) that read or set it directly.
+    @property
+    def q(self) -> np.ndarray:
+        return self.tasks.q[0]
+
+    @property
+    def qd(self) -> np.ndarray:
+        return self.tasks.qd[0]
+
+    @property
+    def goal(self) -> np.ndarray:
+        return self.tasks.goal[0]
+
+    @property
+    def centers(self) -> np.ndarray:
+        return self.tasks.centers[0]
+
+    @property
+    def radii(self) -> np.ndarray:
+        return self.tasks.radii[0]
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
+        self.tasks = sample_task(self.np_random, self.config)
         if options:
-            raise ValueError(f"PlanarArmEnv takes no reset options, got {sorted(options)}")
-        config = self.config
-        reach = min(config.goal_radius, config.n_links * config.link_length)
-        self.q = self.np_random.uniform(-np.pi, np.pi, size=config.n_links)
-        self.qd = np.zeros(config.n_links)
-        self.goal = self._uniform_in_disk(reach)
-        self.centers[:] = 0.0
-        self.radii[:] = PLACEHOLDER_RADIUS
-        links = joint_positions(self.q, config.link_length)
-        for slot in range(config.max_obstacles):
-            for _ in range(100):
-                center = self._uniform_in_disk(reach)
-                radius = self.np_random.uniform(*config.radius_range)
-                free_links = segment_distances(links, center[None])[:, 0].min() - radius >= config.clearance
-                free_points = min(np.linalg.norm(center - self.goal), np.linalg.norm(center)) - radius >= config.clearance
-                if free_links and free_points:
-                    self.centers[slot], self.radii[slot] = center, radius
-                    break
-        return self._observe(), {}
-
-    def _observe(self) -> np.ndarray:
-        obstacles = np.concatenate((self.centers, self.radii[:, None]), axis=1).reshape(-1)
-        return np.concatenate((self.q, self.qd, self.goal, obstacles)).astype(np.float32)
+            apply_reset_options(self.tasks, options, self.config)
+        return observe(self.tasks)[0], {}
 
     def step(self, action):
-        config = self.config
-        acceleration = config.max_joint_acceleration * np.clip(check_actions(action, None, config.n_links)[0], -1.0, 1.0)
-        fractions = np.arange(1, config.substeps + 1) / config.substeps
-        frames = self.q + fractions[:, None] * (self.qd * config.dt)  # (S, N)
-        self.q = frames[-1]
-        self.qd = np.clip(self.qd + acceleration * config.dt, -config.max_joint_speed, config.max_joint_speed)
-        real = self.radii > 0
-        distances = segment_distances(joint_positions(frames, config.link_length), self.centers[real])  # (S, N, K')
-        collision = bool((distances <= self.radii[real]).any())
-        end_effector = joint_positions(self.q, config.link_length)[-1]
-        distance = float(np.linalg.norm(end_effector - self.goal))
-        reward = -distance - config.collision_penalty * collision
-        info = {"collision": collision, "distance_to_goal": distance, "is_success": distance <= config.goal_tolerance}
-        return self._observe(), reward, False, False, info
+        transition = step_tasks(self.tasks, check_actions(action, None, self.config.n_links), self.config)
+        info = {
+            "collision": bool(transition.collision[0]),
+            "distance_to_goal": float(transition.distance_to_goal[0]),
+            "is_success": bool(transition.is_success[0]),
+        }
+        if self.render_mode == "human":
+            self.render()
+        return observe(self.tasks)[0], float(transition.reward[0]), False, False, info
 
     def render(self):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
             return None
-        links = joint_positions(self.q, self.config.link_length)
-        samples = [links[i] + t * (links[i + 1] - links[i]) for i in range(len(links) - 1) for t in np.linspace(0, 1, 8)]
-        image = render_scene(links[-1], self.goal, self.centers, self.radii, samples, view=1.0)
+        image = render_arm(self.tasks, 0, self.config.link_length)
         if self.render_mode == "rgb_array":
             return image
         import matplotlib.pyplot as plt  # only "human" rendering needs a window

@@ -1,10 +1,14 @@
-"""Numpy rasteriser for the point-reach scene: obstacles, goal, robot and its trail."""
+"""Numpy rasteriser for the reaching scenes: obstacles, goal, robot (a point and its trail, or an arm)."""
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
-__all__ = ["render_scene"]
+from envs.planar_arm_core import ArmTasks, joint_positions
+
+__all__ = ["render_arm", "render_scene"]
 
 BACKGROUND = (255, 255, 255)
 OBSTACLE = (150, 150, 160)
@@ -44,3 +48,11 @@ def render_scene(
     disc(goal, 4 * pixel, GOAL)
     disc(position, 3 * pixel, ROBOT)
     return image
+
+
+def render_arm(tasks: ArmTasks, index: int, link_length: float, size: int = 256) -> np.ndarray:
+    """Draw arm ``index`` of :class:`envs.planar_arm_core.ArmTasks`: links as dotted segments, the
+    end effector as the robot, on the square ``[-1, 1]^2`` around the base."""
+    links = joint_positions(tasks.q[index], link_length)
+    samples = [start + t * (end - start) for start, end in itertools.pairwise(links) for t in np.linspace(0, 1, 8)]
+    return render_scene(links[-1], tasks.goal[index], tasks.centers[index], tasks.radii[index], samples, view=1.0, size=size)

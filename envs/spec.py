@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["DEFAULT_SPEC", "PLACEHOLDER_RADIUS", "PointReachSpec"]
+__all__ = ["DEFAULT_SPEC", "PLACEHOLDER_RADIUS", "PlanarArmSpec", "PointReachSpec"]
 
 PLACEHOLDER_RADIUS = -1.0
 """Radius of an empty obstacle slot: no point is ever within distance -1 of its centre."""
@@ -73,3 +73,51 @@ class PointReachSpec:
 
 DEFAULT_SPEC = PointReachSpec()
 """The spec of the registered point-reach envs."""
+
+
+@dataclass(frozen=True)
+class PlanarArmSpec:
+    """What the policy side needs to know of a planar-arm env (:mod:`envs.planar_arm`).
+
+    Observation layout ``[q (N), qd (N), goal (2), K x (centre x, centre y, radius)]``; joint
+    acceleration ``action_scale * action``; the arm's link length and joint speed limit.
+    """
+
+    n_links: int = 3
+    max_obstacles: int = 3
+    action_scale: float = 10.0
+    """Joint acceleration per unit of action."""
+    link_length: float = 0.25
+    max_joint_speed: float = 1.0
+    """Joint speeds are clipped to this, rad/s."""
+
+    @property
+    def joint_angles(self) -> slice:
+        return slice(0, self.n_links)
+
+    @property
+    def joint_velocities(self) -> slice:
+        return slice(self.n_links, 2 * self.n_links)
+
+    @property
+    def goal(self) -> slice:
+        return slice(2 * self.n_links, 2 * self.n_links + 2)
+
+    @property
+    def obstacles(self) -> slice:
+        start = 2 * self.n_links + 2
+        return slice(start, start + 3 * self.max_obstacles)
+
+    @property
+    def size(self) -> int:
+        return self.obstacles.stop
+
+    def obstacle_centers(self, observation):
+        """``(..., size) -> (..., K, 2)``."""
+        table = observation[..., self.obstacles]
+        return table.reshape(*table.shape[:-1], self.max_obstacles, 3)[..., :2]
+
+    def obstacle_radii(self, observation):
+        """``(..., size) -> (..., K)``; placeholders are -1."""
+        table = observation[..., self.obstacles]
+        return table.reshape(*table.shape[:-1], self.max_obstacles, 3)[..., 2]

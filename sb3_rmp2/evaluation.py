@@ -1,4 +1,4 @@
-"""Evaluation of a policy on the point-reach task: return, success and collisions, and trajectories."""
+"""Evaluation of a policy on a reaching task: return, success and collisions, and trajectories."""
 
 from __future__ import annotations
 
@@ -7,14 +7,14 @@ from typing import Any
 
 import numpy as np
 
-from sb3_rmp2.vec_env import PointReachVecEnv
+from sb3_rmp2.vec_env import BatchedTaskVecEnv, PlanarArmVecEnv, PointReachVecEnv
 
-__all__ = ["Evaluation", "Trajectory", "evaluate_point_reach"]
+__all__ = ["Evaluation", "Trajectory", "evaluate", "evaluate_planar_arm", "evaluate_point_reach"]
 
 
 @dataclass
 class Trajectory:
-    """One episode's path and its task."""
+    """One episode's path (of the point robot, or of the arm's end effector) and its task."""
 
     positions: np.ndarray  # (T + 1, 2)
     goal: np.ndarray  # (2,)
@@ -47,25 +47,23 @@ class Evaluation:
         return data
 
 
-def evaluate_point_reach(
-    model, variant: str = "train", episodes: int = 100, seed: int = 0, keep_trajectories: int = 0, deterministic: bool = True
+def evaluate(
+    model, env: BatchedTaskVecEnv, seed: int = 0, keep_trajectories: int = 0, deterministic: bool = True, variant: str = ""
 ) -> Evaluation:
-    """Run ``episodes`` episodes of a point-reach variant at once and summarise them.
+    """Run one episode per robot of a batched env (all at once, one horizon) and summarise them.
 
     :param model: anything with SB3's ``predict(observation, deterministic)`` (a model or a policy).
-    :param variant: ``"train"`` or ``"ood"``.
-    :param episodes: number of episodes, run as one batch.
+    :param env: the episodes: one per robot, ``env.num_envs`` of them.
     :param seed: seed of the episodes' tasks (robot ``i`` gets ``seed + i``).
     :param keep_trajectories: how many of the episodes' paths to return.
+    :param variant: label stored in the result.
     """
-    if episodes < 1:
-        raise ValueError(f"episodes must be >= 1, got {episodes}")
-    env = PointReachVecEnv(episodes, variant=variant)
+    episodes = env.num_envs
     env.seed(seed)
     observations = env.reset()
     spec = env.task_spec
     kept = min(keep_trajectories, episodes)
-    paths = [[observations[i, spec.position].copy()] for i in range(kept)]
+    paths = [[position] for position in env.robot_positions(observations[:kept])]
     tasks = [
         (observations[i, spec.goal].copy(), spec.obstacle_centers(observations[i]), spec.obstacle_radii(observations[i]))
         for i in range(kept)
@@ -77,11 +75,10 @@ def evaluate_point_reach(
         observations, rewards, dones, infos = env.step(actions)
         returns += rewards
         collision_steps += [info["collision"] for info in infos]
-        for i in range(kept):
-            last = infos[i]["terminal_observation"] if dones[i] else observations[i]
-            paths[i].append(last[spec.position].copy())
-    final = [info["terminal_observation"] for info in infos]
-    final_distance = np.linalg.norm(np.array([o[spec.position] - o[spec.goal] for o in final]), axis=1)
+        if kept:
+            last = np.array([infos[i]["terminal_observation"] if dones[i] else observations[i] for i in range(kept)])
+            for path, position in zip(paths, env.robot_positions(last), strict=True):
+                path.append(position)
     return Evaluation(
         variant=variant,
         episodes=episodes,
@@ -90,6 +87,30 @@ def evaluate_point_reach(
         success_rate=float(np.mean([info["is_success"] for info in infos])),
         collision_rate=float(np.mean(collision_steps > 0)),
         collision_steps=float(collision_steps.mean()),
-        final_distance=float(final_distance.mean()),
+        final_distance=float(np.mean([info["distance_to_goal"] for info in infos])),
         trajectories=[Trajectory(np.array(path), *task) for path, task in zip(paths, tasks, strict=True)],
     )
+
+
+def _check_episodes(episodes: int) -> None:
+    if not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"episodes must be an int >= 1, got {episodes!r}")
+
+
+def evaluate_point_reach(
+    model, variant: str = "train", episodes: int = 100, seed: int = 0, keep_trajectories: int = 0, deterministic: bool = True
+) -> Evaluation:
+    """:func:`evaluate` on ``episodes`` point-reach tasks of ``variant`` (``"train"`` or ``"ood"``),
+    with the full dt/10 collision check."""
+    _check_episodes(episodes)
+    env = PointReachVecEnv(episodes, variant=variant)
+    return evaluate(model, env, seed, keep_trajectories, deterministic, variant)
+
+
+def evaluate_planar_arm(
+    model, episodes: int = 100, seed: int = 0, keep_trajectories: int = 0, deterministic: bool = True, **overrides
+) -> Evaluation:
+    """:func:`evaluate` on ``episodes`` planar-arm tasks (``overrides``: fields of ``PlanarArmConfig``);
+    trajectories are the end effector's."""
+    _check_episodes(episodes)
+    return evaluate(model, PlanarArmVecEnv(episodes, **overrides), seed, keep_trajectories, deterministic, "arm")

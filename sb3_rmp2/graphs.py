@@ -8,6 +8,7 @@ an ``nn.Module`` from observations to actions; :class:`PointReachGraph` is the d
 
 from __future__ import annotations
 
+import itertools
 import time
 import warnings
 from collections.abc import Callable
@@ -15,10 +16,9 @@ from collections.abc import Callable
 import torch
 from torch import nn
 
-from envs.planar_arm import PlanarArmSpec
-from envs.spec import DEFAULT_SPEC, PointReachSpec
+from envs.spec import DEFAULT_SPEC, PlanarArmSpec, PointReachSpec
 from sb3_rmp2.contract import LeafRMP, TaskMap
-from sb3_rmp2.rmps import CollisionBarrier, Damping, GoalAttractor, LearnedGoalRMP, MaskedRMP
+from sb3_rmp2.rmps import CollisionBarrier, Damping, GoalAttractor, LearnedGoalRMP, MaskedRMP, VelocityCap
 from sb3_rmp2.solver import BACKENDS, rmp2
 from sb3_rmp2.taskmaps import distance_to_circles, planar_arm_joint_positions, planar_arm_link_points
 
@@ -27,6 +27,7 @@ __all__ = [
     "PlanarArmGraph",
     "PointReachGraph",
     "RMPGraph",
+    "control_point_margin",
     "goal_leaf",
     "planar_arm_graph",
     "point_robot_graph",
@@ -269,42 +270,68 @@ def planar_arm_graph(
     barrier: CollisionBarrier,
     damping: Damping,
     fractions: torch.Tensor,
+    velocity_cap: VelocityCap | None = None,
+    barrier_margin: float = 0.0,
 ) -> tuple[TaskMap, list[LeafRMP]]:
     """Task map and leaf RMPs of a planar N-link arm reaching among circular obstacles.
 
     The task map is a DAG: the forward kinematics are computed once and shared by the
     end-effector leaf and every control point. Leaves: the goal RMP on the end effector, one
-    barrier leaf on the distances of all ``N * P`` control points to all ``K`` obstacles, damping in
-    joint space.
+    barrier leaf on the distances of all ``N * P`` control points to all ``K`` obstacles (each
+    obstacle grown by ``barrier_margin``), damping in joint space, and optionally a velocity cap
+    in joint space.
 
     :param link_lengths: ``(N,)``. :param goal: ``(B, 2)``. :param centers: ``(B, K, 2)``.
     :param radii: ``(B, K)``. :param active: ``(B, K)`` bool.
     :param fractions: ``(P,)`` control-point positions along each link.
+    :param velocity_cap: a joint-space leaf such as :class:`VelocityCap`, or ``None``.
+    :param barrier_margin: added to every radius the barriers see, see :func:`control_point_margin`.
     """
     point_active = active.unsqueeze(1).expand(-1, len(link_lengths) * len(fractions), -1).reshape(active.shape[0], -1)
+    grown = radii + barrier_margin
 
     def task_map(q: torch.Tensor) -> list[torch.Tensor]:
         joints = planar_arm_joint_positions(q, link_lengths)
         points = planar_arm_link_points(joints, fractions)
-        distances = distance_to_circles(points, centers, radii)  # (B, N * P, K)
-        return [joints[:, -1], distances.reshape(q.shape[0], -1), q]
+        distances = distance_to_circles(points, centers, grown)  # (B, N * P, K)
+        outputs = [joints[:, -1], distances.reshape(q.shape[0], -1), q]
+        return outputs if velocity_cap is None else [*outputs, q]
 
     leaves = [goal_leaf(goal_rmp, goal), MaskedRMP(barrier, point_active), damping]
-    return task_map, leaves
+    return task_map, leaves if velocity_cap is None else [*leaves, velocity_cap]
+
+
+def control_point_margin(fractions: tuple[float, ...], link_length: float) -> float:
+    """Half the largest gap between neighbouring control points on a link, in metres.
+
+    Every point of a link lies within this distance of a control point or of the link's start
+    joint (the previous link's end point, or the fixed base), so control points kept
+    ``margin`` outside an obstacle keep the whole link segment out of it: the barrier sees radii
+    grown by this margin. ``fractions`` must include 1 (the joint ending the link).
+    """
+    stops = sorted({0.0, *fractions})
+    if stops[-1] != 1.0 or stops[0] < 0.0:
+        raise ValueError(f"fractions must lie in [0, 1] and include 1.0 (the link's end), got {fractions}")
+    return 0.5 * link_length * max(b - a for a, b in itertools.pairwise(stops))
 
 
 class PlanarArmGraph(RMPGraph):
     """RMP² policy of the planar arm (``sb3_rmp2/PlanarArmReach-v0``): the same policy class, another graph.
 
     Leaves (:func:`planar_arm_graph`): the goal RMP at the end effector (learned by default), a
-    barrier on the distance of every control point to every obstacle, damping in joint space.
+    barrier on the distance of every control point to every obstacle (radii grown by
+    :func:`control_point_margin`, so the barrier protects the whole link, not only its control
+    points), damping and a :class:`VelocityCap` at the env's joint speed limit in joint space.
 
     :param spec: the env's :class:`envs.planar_arm.PlanarArmSpec`.
-    :param fractions: control points along each link (0 = its joint, 1 = its end).
+    :param fractions: control points along each link (0 = its joint, 1 = its end; must include 1).
     :param goal_rmp: ``"learned"`` or ``"attractor"``.
     :param goal_rmp_kwargs: arguments of the goal RMP.
     :param barrier_kwargs: arguments of :class:`CollisionBarrier`.
     :param damping_kwargs: arguments of :class:`Damping`.
+    :param barrier_margin: added to the radii the barriers see; ``None``: :func:`control_point_margin`.
+    :param velocity_cap: include the :class:`VelocityCap` leaf.
+    :param velocity_cap_kwargs: its arguments (``max_speed`` defaults to the spec's ``max_joint_speed``).
     :param backend: solver backend. :param max_action: see :class:`RMPGraph`.
     """
 
@@ -316,6 +343,9 @@ class PlanarArmGraph(RMPGraph):
         goal_rmp_kwargs: dict | None = None,
         barrier_kwargs: dict | None = None,
         damping_kwargs: dict | None = None,
+        barrier_margin: float | None = None,
+        velocity_cap: bool = True,
+        velocity_cap_kwargs: dict | None = None,
         backend: str = "reverse",
         max_action: float | None = 2.0,
     ) -> None:
@@ -325,6 +355,13 @@ class PlanarArmGraph(RMPGraph):
         self.goal_rmp, self.barrier, self.damping = make_leaf_rmps(
             goal_rmp, goal_rmp_kwargs, barrier_kwargs, damping_kwargs, goal_dim=2
         )
+        if barrier_margin is not None and barrier_margin < 0:
+            raise ValueError(f"barrier_margin must be >= 0 or None, got {barrier_margin}")
+        margin = control_point_margin(tuple(fractions), spec.link_length)
+        self.barrier_margin = margin if barrier_margin is None else barrier_margin
+        self.velocity_cap = None
+        if velocity_cap:
+            self.velocity_cap = VelocityCap(**{"max_speed": spec.max_joint_speed, **(velocity_cap_kwargs or {})})
         # Buffers (not saved): they follow the policy's .to(device / dtype), built once, not per call.
         self.register_buffer("link_lengths", torch.full((spec.n_links,), spec.link_length), persistent=False)
         self.register_buffer("fractions", torch.tensor(tuple(fractions)), persistent=False)
@@ -342,5 +379,7 @@ class PlanarArmGraph(RMPGraph):
             self.barrier,
             self.damping,
             self.fractions.to(observation.dtype),
+            self.velocity_cap,
+            self.barrier_margin,
         )
         return observation[:, spec.joint_angles], observation[:, spec.joint_velocities], task_map, leaves

@@ -79,10 +79,12 @@ def plot_learning_curves(
     plt.close(figure)
 
 
-def plot_trajectories(panels: Sequence[tuple[str, Mapping[str, Sequence[Trajectory]]]], path: Path) -> None:
+def plot_trajectories(
+    panels: Sequence[tuple[str, Mapping[str, Sequence[Trajectory]]]], path: Path, extent: float = 10.0
+) -> None:
     """Figure 1 style: one panel per task; in each, the obstacles, goal and start of the task and
     one path per policy and seed. ``panels`` is ``[(title, {policy label: [trajectory per seed]})]``;
-    all trajectories of a panel share its task."""
+    all trajectories of a panel share its task. Panels show ``[-extent, extent]^2``."""
     plt = _pyplot()
     figure, axes = plt.subplots(1, len(panels), figsize=(3.6 * len(panels), 3.8), squeeze=False)
     for axis, (title, by_policy) in zip(axes[0], panels, strict=True):
@@ -98,8 +100,8 @@ def plot_trajectories(panels: Sequence[tuple[str, Mapping[str, Sequence[Trajecto
         axis.plot(*first.goal, "*", color="tab:green", markersize=12)
         axis.set_title(title, fontsize=9)
         axis.set_aspect("equal")
-        axis.set_xlim(-10, 10)
-        axis.set_ylim(-10, 10)
+        axis.set_xlim(-extent, extent)
+        axis.set_ylim(-extent, extent)
     axes[0][0].legend(fontsize=7, loc="lower left")
     figure.tight_layout()
     figure.savefig(path, dpi=120)

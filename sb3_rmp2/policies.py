@@ -20,7 +20,7 @@ from torch import nn
 from envs.spec import DEFAULT_SPEC
 from sb3_rmp2.graphs import PointReachGraph, RMPGraph
 
-__all__ = ["MLP_BASELINE_KWARGS", "RMP2Policy", "register_policy_aliases"]
+__all__ = ["MLP_BASELINE_KWARGS", "RMP2Policy", "mlp_baseline_kwargs", "register_policy_aliases"]
 
 DEFAULT_VALUE_NET = (256, 128)
 
@@ -128,14 +128,22 @@ class RMP2Policy(ActorCriticPolicy):
         return data
 
 
-MLP_BASELINE_KWARGS: dict[str, Any] = dict(
-    net_arch=dict(pi=[64, 64], vf=[256, 128]),
-    activation_fn=nn.Tanh,
-    log_std_init=1.0 - math.log(DEFAULT_SPEC.action_scale),
-)
-"""``policy_kwargs`` of the paper's neural-net baseline (Appendix D.1.2) for ``"MlpPolicy"``: a
-64-64 tanh mean network, the value net of the RMP² policy, and the paper's initial standard
-deviation ``e`` of the acceleration, i.e. ``log(e / action_scale)`` in units of the normalised action."""
+def mlp_baseline_kwargs(action_scale: float = DEFAULT_SPEC.action_scale) -> dict[str, Any]:
+    """``policy_kwargs`` of the paper's neural-net baseline (Appendix D.1.2) for ``"MlpPolicy"``: a
+    64-64 tanh mean network, the value net of the RMP² policy, and the paper's initial standard
+    deviation ``e`` of the acceleration, i.e. ``log(e / action_scale)`` in units of the normalised
+    action (``action_scale``: the env's acceleration per unit of action, 50 point reach, 10 the arm)."""
+    if action_scale <= 0:
+        raise ValueError(f"action_scale must be > 0, got {action_scale}")
+    return dict(
+        net_arch=dict(pi=[64, 64], vf=[256, 128]),
+        activation_fn=nn.Tanh,
+        log_std_init=1.0 - math.log(action_scale),
+    )
+
+
+MLP_BASELINE_KWARGS: dict[str, Any] = mlp_baseline_kwargs()
+"""The baseline's ``policy_kwargs`` on the point-reach envs, see :func:`mlp_baseline_kwargs`."""
 
 
 def register_policy_aliases() -> None:

@@ -1,7 +1,7 @@
 """Leaf RMPs in natural form: ``forward(x (B, m), xd (B, m)) -> (M (B, m, m), f (B, m))``.
 
 Hand-specified: :class:`CollisionBarrier` (paper Appendix D.1.1), :class:`Damping`,
-:class:`GoalAttractor` (RMPflow, Cheng et al. 2018). Learned: :class:`LearnedGoalRMP`
+:class:`VelocityCap`, :class:`GoalAttractor` (RMPflow, Cheng et al. 2018). Learned: :class:`LearnedGoalRMP`
 (Appendix D.1.1). :class:`MaskedRMP` switches a leaf off per sample.
 """
 
@@ -14,7 +14,15 @@ from torch import nn
 
 from sb3_rmp2.contract import LeafRMP
 
-__all__ = ["CollisionBarrier", "Damping", "GoalAttractor", "LearnedGoalRMP", "MaskedRMP", "diagonal_metric"]
+__all__ = [
+    "CollisionBarrier",
+    "Damping",
+    "GoalAttractor",
+    "LearnedGoalRMP",
+    "MaskedRMP",
+    "VelocityCap",
+    "diagonal_metric",
+]
 
 
 def diagonal_metric(values: torch.Tensor) -> torch.Tensor:
@@ -97,6 +105,47 @@ class Damping(nn.Module):
         """:param x: ``(B, m)``. :param xd: ``(B, m)``. :return: ``M (B, m, m)``, ``f (B, m)``."""
         metric = self.mass * torch.eye(x.shape[1], dtype=x.dtype, device=x.device).expand(x.shape[0], -1, -1)
         return metric, -self.mass * self.gain * xd
+
+
+class VelocityCap(nn.Module):
+    """Brakes coordinates that move faster than ``soft_speed``, before they hit a hard speed limit.
+
+    Per coordinate, with the excess ``e = max(0, |xd| - soft_speed)`` and ``s = e / (max_speed -
+    soft_speed)``::
+
+        M = diag(mass s^2)        a = -gain sign(xd) e        (s clamped at 10)
+
+    Below ``soft_speed`` the metric is 0, so the RMP has no say in slow motions (a constant metric
+    would act as extra inertia on every motion); it grows to ``mass`` at ``max_speed`` and on
+    beyond, so at the limit it outweighs goal RMPs that would push further. For the planar arm it
+    sits in joint space next to :class:`Damping`: the env clips joint speeds at 1 rad/s, and
+    without this leaf the policy asks for accelerations the clip then discards, among them the
+    ones a barrier needs to turn the arm away from an obstacle. The default ``mass`` of 100 is
+    measured (docs/results.md): deterministic arm policies with random learned weights collided
+    in 70 of 2000 episodes without the leaf, 32 with ``mass=1``, 15 with 10, none with 100.
+
+    :param max_speed: the hard limit (the arm env's ``max_joint_speed``).
+    :param soft_speed: where braking starts, ``0 <= soft_speed < max_speed``.
+    :param mass: metric at ``max_speed``.
+    :param gain: deceleration per unit of excess speed.
+    """
+
+    def __init__(self, max_speed: float = 1.0, soft_speed: float = 0.7, mass: float = 100.0, gain: float = 10.0) -> None:
+        super().__init__()
+        if not 0 <= soft_speed < max_speed or mass < 0 or gain < 0:
+            raise ValueError(
+                "VelocityCap needs 0 <= soft_speed < max_speed, mass >= 0 and gain >= 0, got "
+                f"max_speed={max_speed}, soft_speed={soft_speed}, mass={mass}, gain={gain}"
+            )
+        self.max_speed, self.soft_speed, self.mass, self.gain = max_speed, soft_speed, mass, gain
+
+    def forward(self, x: torch.Tensor, xd: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """:param x: ``(B, m)`` (unused). :param xd: ``(B, m)``. :return: ``M (B, m, m)``, ``f (B, m)``."""
+        band = self.max_speed - self.soft_speed
+        # Clamped at 10 bands beyond the soft speed: far past any real limit, and M, f stay finite.
+        excess = (xd.abs() - self.soft_speed).clamp(min=0.0, max=10.0 * band)
+        weight = self.mass * (excess / band) ** 2
+        return diagonal_metric(weight), -weight * self.gain * torch.sign(xd) * excess
 
 
 class GoalAttractor(nn.Module):

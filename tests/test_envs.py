@@ -14,6 +14,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 import envs
 from envs import DEFAULT_SPEC, ENV_IDS, PointReachEnv
 from sb3_rmp2.vec_env import PointReachVecEnv
+from tests.vec_env_checks import assert_steps_equal
 
 IDS = list(ENV_IDS)
 ENV_IDS_BY_VARIANT = {variant: env_id for env_id, variant in ENV_IDS.items()}
@@ -67,28 +68,9 @@ def test_vector_env_equals_single_envs_step_by_step(overrides):
         [lambda: gym.make(ENV_IDS_BY_VARIANT[variant], max_episode_steps=horizon, **overrides) for _ in range(n)]
     )
     native = PointReachVecEnv(n, variant=variant, max_episode_steps=horizon, **overrides)
-    for vec_env in (dummy, native):
-        vec_env.seed(11)
-    expected_obs, actual_obs = dummy.reset(), native.reset()
-    np.testing.assert_array_equal(actual_obs, expected_obs)
     # Large actions drive robots into obstacles, so collisions and terminations happen.
     actions = np.random.default_rng(0).uniform(-1, 1, size=(steps, n, 2)).astype(np.float32)
-    saw_done = saw_collision = False
-    for action in actions:
-        expected = dummy.step(action)
-        actual = native.step(action)
-        np.testing.assert_array_equal(actual[0], expected[0])
-        np.testing.assert_array_equal(actual[1], expected[1])
-        np.testing.assert_array_equal(actual[2], expected[2])
-        for info_actual, info_expected in zip(actual[3], expected[3], strict=True):
-            for key in ("collision", "distance_to_goal", "is_success", "TimeLimit.truncated"):
-                assert info_actual[key] == info_expected[key], key
-            if "terminal_observation" in info_expected:
-                np.testing.assert_array_equal(info_actual["terminal_observation"], info_expected["terminal_observation"])
-            else:
-                assert "terminal_observation" not in info_actual
-        saw_done |= bool(expected[2].any())
-        saw_collision |= any(info["collision"] for info in expected[3])
+    saw_done, saw_collision = assert_steps_equal(dummy, native, actions, seed=11)
     assert saw_done and saw_collision
 
 

@@ -10,9 +10,12 @@ import pytest
 import torch
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 from envs.planar_arm import PlanarArmEnv, joint_positions, segment_distances
 from sb3_rmp2.taskmaps import planar_arm_joint_positions
+from sb3_rmp2.vec_env import PlanarArmVecEnv
+from tests.vec_env_checks import assert_steps_equal
 
 ARM_ID = "sb3_rmp2/PlanarArmReach-v0"
 
@@ -22,6 +25,31 @@ def test_forward_kinematics_hand_values():
     np.testing.assert_allclose(positions[-1], [0.75, 0.0], atol=1e-12)
     positions = joint_positions(np.array([np.pi / 2, -np.pi / 2, 0.0]), 0.25)
     np.testing.assert_allclose(positions, [[0, 0], [0, 0.25], [0.25, 0.25], [0.5, 0.25]], atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("q", "expected"),
+    [
+        # Column i is the end effector's velocity for joint i: the lever (ee - joint i) turned by 90 degrees.
+        ([0.0, 0.0, 0.0], [[0.0, 0.0, 0.0], [0.75, 0.5, 0.25]]),
+        ([np.pi / 2, -np.pi / 2, 0.0], [[-0.25, 0.0, 0.0], [0.5, 0.5, 0.25]]),
+    ],
+)
+def test_end_effector_jacobian_hand_values(q, expected):
+    lengths = torch.full((3,), 0.25, dtype=torch.float64)
+    jacobian = torch.autograd.functional.jacobian(
+        lambda angles: planar_arm_joint_positions(angles[None], lengths)[0, -1], torch.tensor(q, dtype=torch.float64)
+    )
+    torch.testing.assert_close(jacobian, torch.tensor(expected, dtype=torch.float64), atol=1e-12, rtol=0)
+
+
+def test_control_point_margin_covers_the_link():
+    from sb3_rmp2.graphs import control_point_margin
+
+    assert control_point_margin((0.25, 0.5, 0.75, 1.0), 0.25) == pytest.approx(0.03125)
+    assert control_point_margin((0.5, 1.0), 0.2) == pytest.approx(0.05)
+    with pytest.raises(ValueError, match=r"include 1\.0"):
+        control_point_margin((0.25, 0.5), 0.25)
 
 
 def test_numpy_kinematics_equal_the_torch_task_map():
@@ -58,12 +86,45 @@ def test_seeding_and_tasks_start_collision_free():
 
 def test_collision_is_detected_and_penalised():
     env = PlanarArmEnv()
-    env.reset(seed=0)
-    env.q, env.qd = np.zeros(3), np.zeros(3)
-    env.centers[:] = [[0.4, 0.0], [5, 5], [5, 5]]
-    env.radii[:] = [0.05, -1, -1]
+    env.reset(seed=0, options=dict(q=np.zeros(3), qd=np.zeros(3), obstacles=[[0.4, 0.0, 0.05]]))
     _, reward, _, _, info = env.step(np.zeros(3))
     assert info["collision"] and reward == pytest.approx(-info["distance_to_goal"] - 100.0)
+
+
+def test_collision_between_frames_is_caught():
+    """The arm sweeps through a small obstacle inside one step: only the sub-frames see it."""
+    env = PlanarArmEnv()
+    options = dict(q=[0.0, 0.0, 0.0], qd=[1.0, 0.0, 0.0], obstacles=[[0.75 * np.cos(0.05), 0.75 * np.sin(0.05), 0.01]])
+    env.reset(seed=0, options=options)
+    assert env.step(np.zeros(3))[4]["collision"]
+    env.reset(seed=0, options={**options, "qd": [0.0, 0.0, 0.0]})
+    assert not env.step(np.zeros(3))[4]["collision"]
+
+
+def test_reset_options_fix_the_task_and_bad_ones_raise():
+    env = PlanarArmEnv()
+    observation, _ = env.reset(seed=0, options=dict(q=[4.0, 0.0, -4.0], qd=[2.0, 0.0, 0.5], goal=[0.1, 0.2]))
+    spec = env.task_spec
+    np.testing.assert_allclose(observation[spec.joint_angles], [4.0 - 2 * np.pi, 0.0, 2 * np.pi - 4.0], rtol=1e-6)
+    np.testing.assert_allclose(observation[spec.joint_velocities], [1.0, 0.0, 0.5])  # clipped to the limit
+    np.testing.assert_allclose(observation[spec.goal], [0.1, 0.2], rtol=1e-6)
+    bad = [
+        ({"q": [0.0, 0.0]}, "'q' must be 3 finite"),
+        ({"goal": [np.nan, 0]}, "'goal' must be 2"),
+        ({"obstacles": np.zeros((4, 3))}, "'obstacles' must be at most 3"),
+        ({"speed": 1}, "unknown reset options"),
+    ]
+    for options, message in bad:
+        with pytest.raises(ValueError, match=message):
+            env.reset(options=options)
+
+
+def test_joint_angles_stay_wrapped_and_inside_the_observation_space():
+    env = PlanarArmEnv()
+    env.reset(seed=0, options=dict(qd=[1.0, -1.0, 1.0]))
+    for _ in range(100):
+        observation, *_ = env.step(np.array([1.0, -1.0, 1.0]))
+        assert env.observation_space.contains(observation)
 
 
 def test_joint_speed_is_capped_and_bad_actions_raise():
@@ -84,6 +145,31 @@ def test_link_count_is_configurable():
     observation, _ = env.reset(seed=0)
     assert observation.shape == (2 * 5 + 2 + 9,) and env.action_space.shape == (5,)
     sb3_check_env(env.unwrapped, warn=True)
+
+
+@pytest.mark.parametrize("overrides", [{}, {"n_links": 4, "link_length": 0.2}])
+def test_vector_env_equals_single_envs_step_by_step(overrides):
+    n, horizon, steps = 5, 9, 40
+    dummy = DummyVecEnv([lambda: gym.make(ARM_ID, max_episode_steps=horizon, **overrides) for _ in range(n)])
+    native = PlanarArmVecEnv(n, max_episode_steps=horizon, **overrides)
+    # Full-scale random accelerations swing the links into obstacles, so collisions happen.
+    actions = np.random.default_rng(0).choice([-1.0, 1.0], size=(steps, n, native.action_space.shape[0]))
+    saw_done, saw_collision = assert_steps_equal(dummy, native, actions.astype(np.float32), seed=5)
+    assert saw_done and saw_collision
+
+
+def test_vector_env_bad_input_and_rendering():
+    with pytest.raises(ValueError, match="num_envs must be a positive int"):
+        PlanarArmVecEnv(0)
+    with pytest.raises(TypeError, match="unknown PlanarArmVecEnv arguments"):
+        PlanarArmVecEnv(2, links=3)
+    vec_env = PlanarArmVecEnv(2, render_mode="rgb_array")
+    vec_env.reset()
+    with pytest.raises(ValueError, match=r"action must have shape \(2, 3\)"):
+        vec_env.step(np.zeros((2, 2)))
+    images = vec_env.get_images()
+    assert len(images) == 2 and images[0].shape == (256, 256, 3) and images[0].dtype == np.uint8
+    assert vec_env.get_attr("task_spec") == [vec_env.task_spec] * 2
 
 
 def arm_observations(count: int, **overrides) -> torch.Tensor:

@@ -1,4 +1,5 @@
-"""The safety property: the deterministic RMP2Policy with random learned-RMP weights never collides."""
+"""The safety property: the deterministic RMP2Policy with random learned-RMP weights never collides,
+on the point robot and on the planar arm."""
 
 from __future__ import annotations
 
@@ -7,15 +8,19 @@ import pytest
 import torch
 from stable_baselines3 import PPO
 
-from sb3_rmp2.vec_env import PointReachVecEnv
+from sb3_rmp2.graphs import PlanarArmGraph
+from sb3_rmp2.vec_env import PlanarArmVecEnv, PointReachVecEnv
 
 EPISODES = 100
 INITIALISATIONS = range(10)
 
 
 def count_collisions(model: PPO, variant: str, seed: int) -> tuple[int, int]:
-    """Run ``EPISODES`` deterministic episodes at once (full dt/10 check); return (collided episodes, finished)."""
-    env = PointReachVecEnv(EPISODES, variant=variant)
+    """Run ``EPISODES`` deterministic episodes at once (full dt/10 check); return (collided episodes, finished).
+
+    ``variant``: ``"train"`` or ``"ood"`` point reach, or ``"arm"``.
+    """
+    env = PlanarArmVecEnv(EPISODES) if variant == "arm" else PointReachVecEnv(EPISODES, variant=variant)
     env.seed(seed)
     obs = env.reset()
     collided = np.zeros(EPISODES, dtype=bool)
@@ -44,4 +49,23 @@ def test_the_check_detects_collisions_without_barrier():
     graph_kwargs = dict(goal_rmp="attractor", barrier_kwargs=dict(max_metric=0.0))
     model = PPO("RMP2Policy", PointReachVecEnv(1), policy_kwargs=dict(graph_kwargs=graph_kwargs))
     collided, _ = count_collisions(model, "train", seed=1000)
+    assert collided > 0
+
+
+@pytest.mark.parametrize("initialisation", INITIALISATIONS)
+def test_random_learned_rmp_never_collides_on_the_arm(initialisation):
+    """Every link segment (the env checks segments at 10 sub-frames, not the barrier's control points)."""
+    torch.manual_seed(initialisation)
+    model = PPO("RMP2Policy", PlanarArmVecEnv(1), seed=initialisation, policy_kwargs=dict(graph_class=PlanarArmGraph))
+    collided, finished = count_collisions(model, "arm", seed=1000 + initialisation)
+    assert finished == EPISODES
+    assert collided == 0, f"{collided} of {EPISODES} episodes collided"
+
+
+def test_the_arm_check_detects_collisions_without_barrier():
+    """Control: the attractor without the barrier drives links into obstacles, and the count sees it."""
+    torch.manual_seed(0)
+    graph_kwargs = dict(goal_rmp="attractor", barrier_kwargs=dict(max_metric=0.0))
+    model = PPO("RMP2Policy", PlanarArmVecEnv(1), policy_kwargs=dict(graph_class=PlanarArmGraph, graph_kwargs=graph_kwargs))
+    collided, _ = count_collisions(model, "arm", seed=1000)
     assert collided > 0

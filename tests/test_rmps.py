@@ -7,7 +7,7 @@ import math
 import pytest
 import torch
 
-from sb3_rmp2 import CollisionBarrier, Damping, GoalAttractor, LearnedGoalRMP, MaskedRMP
+from sb3_rmp2 import CollisionBarrier, Damping, GoalAttractor, LearnedGoalRMP, MaskedRMP, VelocityCap
 
 f64 = torch.float64
 
@@ -71,6 +71,25 @@ def test_damping_values():
     M, f = Damping(mass=0.1, gain=1.0)(torch.zeros(2, 3, dtype=f64), torch.tensor([[1.0, -2.0, 0.5]] * 2, dtype=f64))
     assert torch.equal(M, 0.1 * torch.eye(3, dtype=f64).expand(2, 3, 3))
     assert torch.allclose(f / 0.1, -torch.tensor([[1.0, -2.0, 0.5]] * 2, dtype=f64))
+
+
+def test_velocity_cap_values():
+    """max 1, soft 0.6, mass 2, gain 5: at xd = 0.8 the excess is 0.2, s = 0.5, M = 0.5, a = -1."""
+    cap = VelocityCap(max_speed=1.0, soft_speed=0.6, mass=2.0, gain=5.0)
+    xd = torch.tensor([[0.8, -0.8, 0.3, 0.0, 1.0]], dtype=f64)
+    metric, force = cap(torch.zeros_like(xd), xd)
+    torch.testing.assert_close(torch.diagonal(metric, dim1=1, dim2=2), torch.tensor([[0.5, 0.5, 0.0, 0.0, 2.0]], dtype=f64))
+    # f = M a with a = -gain sign(xd) excess: brakes both directions, nothing below the soft speed.
+    torch.testing.assert_close(force, torch.tensor([[-0.5, 0.5, 0.0, 0.0, -4.0]], dtype=f64))
+    assert_symmetric_psd(metric)
+
+
+def test_velocity_cap_finite_and_rejects_bad_constants():
+    metric, force = VelocityCap()(torch.zeros(3, 2), torch.tensor([[1e30, -1e30], [0.0, 0.7], [-0.7, 2.0]]))
+    assert torch.isfinite(force).all() and torch.isfinite(metric).all()
+    for bad in (dict(soft_speed=1.0), dict(soft_speed=-0.1), dict(mass=-1.0), dict(gain=-1.0)):
+        with pytest.raises(ValueError, match="VelocityCap needs"):
+            VelocityCap(**bad)
 
 
 def test_goal_attractor_values():

@@ -1,0 +1,237 @@
+"""The planar-arm task as batched numpy functions, shared by the single env and the vector env.
+
+Every function works on :class:`ArmTasks`, the state and task of N arms with a leading
+dimension N; :class:`envs.PlanarArmEnv` runs them with N = 1 and
+:class:`sb3_rmp2.vec_env.PlanarArmVecEnv` with N arms at once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from envs.point_reach_core import Transition
+from envs.spec import PLACEHOLDER_RADIUS, PlanarArmSpec
+
+__all__ = [
+    "RESET_OPTIONS",
+    "ArmTasks",
+    "PlanarArmConfig",
+    "apply_reset_options",
+    "joint_positions",
+    "observe",
+    "sample_task",
+    "segment_distances",
+    "step_tasks",
+    "wrap_angles",
+]
+
+
+@dataclass(frozen=True)
+class PlanarArmConfig:
+    """Constants of the arm task."""
+
+    n_links: int = 3
+    """Links (and revolute, continuous joints)."""
+    link_length: float = 0.25
+    """Length of every link, metres."""
+    dt: float = 0.1
+    """Control period, seconds."""
+    substeps: int = 10
+    """Collision sub-frames per step (joint angles interpolated linearly)."""
+    horizon: int = 100
+    """Steps per episode (10 s)."""
+    max_obstacles: int = 3
+    """Obstacle slots; every task has this many obstacles (fewer only if a placement fails)."""
+    radius_range: tuple[float, float] = (0.05, 0.1)
+    """Obstacle radii ~ U(low, high)."""
+    goal_radius: float = 0.75
+    """Goals ~ uniform on the disk of this radius (clipped to the arm's reach)."""
+    max_joint_speed: float = 1.0
+    """Joint velocities are clipped to [-max, max] (the follow-up's velocity limit)."""
+    max_joint_acceleration: float = 10.0
+    """Joint acceleration at full action."""
+    clearance: float = 0.05
+    """Obstacles keep this distance from the start configuration's links, the goal and the base."""
+    max_redraws: int = 100
+    """Tries to place an obstacle before its slot is left empty."""
+    collision_penalty: float = 100.0
+    """Penalty per colliding step."""
+    goal_tolerance: float = 0.05
+    """Reached: end effector within this distance of the goal."""
+
+    def __post_init__(self) -> None:
+        low, high = self.radius_range
+        valid = (
+            self.n_links >= 1
+            and self.link_length > 0
+            and self.dt > 0
+            and self.substeps >= 1
+            and self.horizon >= 1
+            and self.max_obstacles >= 0
+            and 0 < low <= high
+            and self.goal_radius > 0
+            and self.max_joint_speed > 0
+            and self.max_joint_acceleration > 0
+            and self.clearance >= 0
+            and self.max_redraws >= 1
+        )
+        if not valid:
+            raise ValueError(f"invalid PlanarArmConfig (see the field docs for the allowed ranges): {self}")
+
+    @property
+    def reach(self) -> float:
+        """Radius of the disk goals and obstacle centres are drawn from."""
+        return min(self.goal_radius, self.n_links * self.link_length)
+
+    @property
+    def task_spec(self) -> PlanarArmSpec:
+        return PlanarArmSpec(
+            self.n_links, self.max_obstacles, self.max_joint_acceleration, self.link_length, self.max_joint_speed
+        )
+
+
+def joint_positions(q: np.ndarray, link_length: float) -> np.ndarray:
+    """Forward kinematics: ``q (..., N)`` -> base, joints and end effector ``(..., N + 1, 2)``."""
+    angles = np.cumsum(q, axis=-1)
+    steps = link_length * np.stack((np.cos(angles), np.sin(angles)), axis=-1)
+    base = np.zeros((*q.shape[:-1], 1, 2))
+    return np.concatenate((base, np.cumsum(steps, axis=-2)), axis=-2)
+
+
+def segment_distances(points: np.ndarray, centers: np.ndarray) -> np.ndarray:
+    """Distance from each circle centre to each link segment.
+
+    :param points: joint positions ``(..., N + 1, 2)``.
+    :param centers: ``(..., K, 2)``, leading dimensions broadcast against those of ``points``.
+    :return: ``(..., N, K)``.
+    """
+    start, end = points[..., :-1, None, :], points[..., 1:, None, :]  # (..., N, 1, 2)
+    direction = end - start
+    offset = centers[..., None, :, :] - start  # (..., N, K, 2)
+    t = np.clip((offset * direction).sum(-1) / np.maximum((direction * direction).sum(-1), 1e-12), 0.0, 1.0)
+    return np.linalg.norm(offset - t[..., None] * direction, axis=-1)
+
+
+def wrap_angles(q: np.ndarray) -> np.ndarray:
+    """Angles to ``[-pi, pi)``: the joints are continuous, so this is the same configuration."""
+    return (q + np.pi) % (2 * np.pi) - np.pi
+
+
+@dataclass
+class ArmTasks:
+    """State and task of N arms: arrays with a leading dimension N."""
+
+    q: np.ndarray  # (N, n) joint angles
+    qd: np.ndarray  # (N, n) joint velocities
+    goal: np.ndarray  # (N, 2)
+    centers: np.ndarray  # (N, K, 2)
+    radii: np.ndarray  # (N, K), PLACEHOLDER_RADIUS for empty slots
+
+    @classmethod
+    def empty(cls, n: int, config: PlanarArmConfig) -> ArmTasks:
+        return cls(
+            q=np.zeros((n, config.n_links)),
+            qd=np.zeros((n, config.n_links)),
+            goal=np.zeros((n, 2)),
+            centers=np.zeros((n, config.max_obstacles, 2)),
+            radii=np.full((n, config.max_obstacles), PLACEHOLDER_RADIUS),
+        )
+
+    def set_row(self, index: int, other: ArmTasks) -> None:
+        """Copy arm 0 of ``other`` into row ``index``."""
+        for name in ("q", "qd", "goal", "centers", "radii"):
+            getattr(self, name)[index] = getattr(other, name)[0]
+
+
+def _uniform_in_disk(rng: np.random.Generator, radius: float) -> np.ndarray:
+    angle = rng.uniform(0, 2 * np.pi)
+    return np.sqrt(rng.uniform()) * radius * np.array([np.cos(angle), np.sin(angle)])
+
+
+def sample_task(rng: np.random.Generator, config: PlanarArmConfig) -> ArmTasks:
+    """One arm's start and task, all randomness from ``rng``.
+
+    Obstacles are redrawn until they clear the start links, the goal and the base by
+    ``config.clearance``, so the task starts collision-free with a free goal.
+    """
+    tasks = ArmTasks.empty(1, config)
+    tasks.q[0] = rng.uniform(-np.pi, np.pi, size=config.n_links)
+    tasks.goal[0] = _uniform_in_disk(rng, config.reach)
+    links = joint_positions(tasks.q[0], config.link_length)
+    for slot in range(config.max_obstacles):
+        for _ in range(config.max_redraws):
+            center = _uniform_in_disk(rng, config.reach)
+            radius = rng.uniform(*config.radius_range)
+            free_links = segment_distances(links, center[None]).min() - radius >= config.clearance
+            free_points = min(np.linalg.norm(center - tasks.goal[0]), np.linalg.norm(center)) - radius >= config.clearance
+            if free_links and free_points:
+                tasks.centers[0, slot], tasks.radii[0, slot] = center, radius
+                break
+    return tasks
+
+
+RESET_OPTIONS = ("q", "qd", "goal", "obstacles")
+
+
+def apply_reset_options(tasks: ArmTasks, options: dict, config: PlanarArmConfig) -> None:
+    """Fix parts of arm 0's task: ``q``, ``qd`` (n,), ``goal`` (2,), ``obstacles`` (k, 3) rows of centre x, y, radius."""
+    if not isinstance(options, dict):
+        raise TypeError(f"options must be a dict, got {type(options).__name__}")
+    unknown = set(options) - set(RESET_OPTIONS)
+    if unknown:
+        raise ValueError(f"unknown reset options {sorted(unknown)}; expected some of {list(RESET_OPTIONS)}")
+    widths = {"q": config.n_links, "qd": config.n_links, "goal": 2}
+    for name, width in widths.items():
+        if name in options:
+            value = np.asarray(options[name], dtype=np.float64)
+            if value.shape != (width,) or not np.isfinite(value).all():
+                raise ValueError(f"reset option {name!r} must be {width} finite numbers, got {options[name]!r}")
+            getattr(tasks, name)[0] = value
+    tasks.q[0] = wrap_angles(tasks.q[0])
+    tasks.qd[0] = np.clip(tasks.qd[0], -config.max_joint_speed, config.max_joint_speed)
+    if "obstacles" in options:
+        obstacles = np.asarray(options["obstacles"], dtype=np.float64)
+        valid = obstacles.ndim == 2 and obstacles.shape[1] == 3 and len(obstacles) <= config.max_obstacles
+        if not valid or not np.isfinite(obstacles).all():
+            raise ValueError(
+                f"reset option 'obstacles' must be at most {config.max_obstacles} finite rows "
+                f"(centre x, centre y, radius), got {options['obstacles']!r}"
+            )
+        tasks.centers[0] = 0.0
+        tasks.radii[0] = PLACEHOLDER_RADIUS
+        tasks.centers[0, : len(obstacles)] = obstacles[:, :2]
+        tasks.radii[0, : len(obstacles)] = obstacles[:, 2]
+
+
+def observe(tasks: ArmTasks) -> np.ndarray:
+    """Flat float32 observations ``(N, spec.size)`` in the order of :class:`envs.spec.PlanarArmSpec`."""
+    obstacles = np.concatenate((tasks.centers, tasks.radii[..., None]), axis=2).reshape(len(tasks.radii), -1)
+    return np.concatenate((tasks.q, tasks.qd, tasks.goal, obstacles), axis=1).astype(np.float32)
+
+
+def step_tasks(tasks: ArmTasks, action: np.ndarray, config: PlanarArmConfig) -> Transition:
+    """One control step of N arms in place: dynamics, collision check at every sub-frame, reward.
+
+    ``q' = q + qd dt`` (the joints move on a straight line in joint space, checked at
+    ``substeps`` sub-frames), ``qd' = clip(qd + qdd dt, ±max_joint_speed)``, as the point robot's
+    explicit Euler step (paper Eq. 5).
+
+    :param action: normalised actions ``(N, n)``, clipped here to ``[-1, 1]``.
+    """
+    acceleration = config.max_joint_acceleration * np.clip(action, -1.0, 1.0)
+    fractions = np.arange(1, config.substeps + 1) / config.substeps
+    frames = tasks.q[:, None, :] + fractions[None, :, None] * (tasks.qd * config.dt)[:, None, :]  # (N, S, n)
+    distances = segment_distances(joint_positions(frames, config.link_length), tasks.centers[:, None])  # (N, S, n, K)
+    collision = (distances <= tasks.radii[:, None, None, :]).any(axis=(1, 2, 3))  # placeholders: radius -1 < 0
+    tasks.q = wrap_angles(frames[:, -1])
+    tasks.qd = np.clip(tasks.qd + acceleration * config.dt, -config.max_joint_speed, config.max_joint_speed)
+    distance = np.linalg.norm(joint_positions(tasks.q, config.link_length)[:, -1] - tasks.goal, axis=1)
+    return Transition(
+        reward=-distance - config.collision_penalty * collision,
+        terminated=np.zeros(len(distance), dtype=bool),
+        collision=collision,
+        distance_to_goal=distance,
+        is_success=distance <= config.goal_tolerance,
+    )
