@@ -204,3 +204,12 @@ def test_compiled_graph_equals_eager_and_reports_compile_time():
         compiled = graph(obs)
     assert graph.compile_seconds is not None and graph.compile_seconds > 0
     torch.testing.assert_close(compiled, graph.solve(obs), rtol=1e-5, atol=1e-6)
+
+
+def test_mlp_baseline_kwargs_scale_the_initial_std_and_reject_bad_scales():
+    from sb3_rmp2 import mlp_baseline_kwargs
+
+    assert mlp_baseline_kwargs(10.0)["log_std_init"] == pytest.approx(1.0 - math.log(10.0))
+    assert mlp_baseline_kwargs()["log_std_init"] == MLP_BASELINE_KWARGS["log_std_init"]
+    with pytest.raises(ValueError, match="action_scale must be > 0"):
+        mlp_baseline_kwargs(0.0)

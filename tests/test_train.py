@@ -40,6 +40,19 @@ def test_evaluate_a_saved_model(tmp_path):
     assert results["ood"]["episodes"] == 3 and 0.0 <= results["ood"]["success_rate"] <= 1.0
 
 
+@pytest.mark.parametrize("policy", ["rmp2", "nn"])
+def test_the_arm_trains_evaluates_and_plots(tmp_path, policy):
+    arm = ["--env", "sb3_rmp2/PlanarArmReach-v0", "--iterations", "1", "--policy", policy, "--out", str(tmp_path)]
+    (summary,) = train.main(["train", *arm, *TINY])
+    directory = tmp_path / f"npg-{policy}-seed0"
+    assert {"model.zip", "evaluation.json", "learning_curve.png", "trajectories.png"} <= run_files(directory)
+    assert set(summary["evaluation"]) == {"arm"} and summary["evaluation"]["arm"]["episodes"] == 4
+    model = train.load_run_model(directory / "model.zip")
+    assert type(model.policy.action_net).__name__ == ("PlanarArmGraph" if policy == "rmp2" else "Linear")
+    results = train.main(["evaluate", str(directory / "model.zip"), "--eval-episodes", "2"])
+    assert set(results) == {"arm"} and results["arm"]["episodes"] == 2
+
+
 def test_resume_continues_from_the_checkpoint(tmp_path):
     train.main(["train", "--iterations", "2", "--out", str(tmp_path), *TINY])
     (summary,) = train.main(["train", "--iterations", "4", "--resume", "--out", str(tmp_path), *TINY])
@@ -99,7 +112,9 @@ def test_paper_preset_sets_defaults_that_explicit_options_override():
     assert train.config_from_argv([]).iterations == 30
 
 
-def test_experiment_runs_every_configuration(tmp_path):
-    table = train.main(["experiment", "--iterations", "1", "--out", str(tmp_path), *TINY])
+@pytest.mark.parametrize(("env_id", "evaluations"), [("sb3_rmp2/PointReach-v0", {"train", "ood"}), (train.ARM_ID, {"arm"})])
+def test_experiment_runs_every_configuration(tmp_path, env_id, evaluations):
+    table = train.main(["experiment", "--env", env_id, "--iterations", "1", "--out", str(tmp_path), *TINY])
     assert set(table) == {"npg-rmp2", "npg-nn", "ppo-rmp2", "ppo-nn"}
+    assert {key.split("_")[1] for key in table["npg-rmp2"] if key.startswith("eval_")} == evaluations
     assert {"summary.json", "summary.csv", "learning_curves.png", "trajectories.png"} <= run_files(tmp_path)
