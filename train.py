@@ -78,6 +78,8 @@ class TrainConfig:
                 raise ValueError(f"--{name.replace('_', '-')} must be one of {allowed}, got {getattr(self, name)!r}")
         if self.preset not in (None, "paper"):
             raise ValueError(f"--preset must be 'paper' or absent, got {self.preset!r}")
+        if self.compile and self.env not in POINT_REACH_IDS:
+            raise ValueError(f"--compile is implemented for the point-reach graph only, not --env {self.env}")
         for name in ("iterations", "n_envs", "n_steps", "workers", "eval_episodes", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
@@ -129,8 +131,6 @@ def make_model(config: TrainConfig, seed: int, env, log_directory: Path):
         graph_kwargs = dict(backend="forward", compile=True) if config.compile else dict(backend=config.backend)
         policy_kwargs: dict[str, Any] = dict(log_std_init=0.0, graph_kwargs=graph_kwargs)
         if config.env == ARM_ID:
-            if config.compile:
-                raise ValueError("--compile is implemented for the point-reach graph only")
             graph_kwargs["spec"] = env.get_attr("task_spec")[0]
             policy_kwargs["graph_class"] = PlanarArmGraph
     else:

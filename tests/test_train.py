@@ -96,6 +96,7 @@ def test_plot_command_writes_learning_curves(tmp_path):
         (["train", "--algorithm", "sac"], "--algorithm must be one of"),
         (["train", "--iterations", "0"], "--iterations must be >= 1"),
         (["train", "--preset", "fast"], "--preset must be"),
+        (["train", "--env", "sb3_rmp2/PlanarArmReach-v0", "--compile"], "--compile is implemented for the point-reach"),
         (["evaluate", "missing/model.zip"], "no model at"),
     ],
 )
