@@ -332,6 +332,38 @@ def plot_command(directories: list[Path], out: Path) -> None:
 EXPERIMENT = ["npg-rmp2", "npg-nn", "ppo-rmp2", "ppo-nn"]
 
 
+def write_per_seed_csv(all_summaries: dict[str, list[dict[str, Any]]], path: Path) -> None:
+    """One row per run: final training return, training collisions, evaluation, wall time.
+
+    ``all_summaries`` maps a configuration to its runs' ``summary.json`` contents.
+    """
+    from sb3_rmp2.plots import read_progress
+
+    rows = []
+    for name, summaries in all_summaries.items():
+        for summary in summaries:
+            row = dict(
+                configuration=name,
+                seed=summary["seed"],
+                final_training_return=float(read_progress(Path(summary["directory"]))["rollout/ep_rew_mean"][-1]),
+                training_collided_episodes=summary["training_collided_episodes"],
+                training_episodes=summary["training_episodes"],
+            )
+            for variant, result in summary.get("evaluation", {}).items():
+                row |= {
+                    f"eval_{variant}_return": result["mean_return"],
+                    f"eval_{variant}_success": result["success_rate"],
+                    f"eval_{variant}_collided": result["collision_rate"],
+                    f"eval_{variant}_final_distance": result["final_distance"],
+                }
+            rows.append(row | {"wall_seconds": summary["wall_seconds"]})
+    columns = list(rows[0])
+    lines = [",".join(columns)] + [
+        ",".join(f"{row[c]:.6g}" if isinstance(row[c], float) else str(row[c]) for c in columns) for row in rows
+    ]
+    Path(path).write_text("\n".join(lines) + "\n")
+
+
 def short_name(env_id: str) -> str:
     """``"sb3_rmp2/PlanarArmReach-v0"`` -> ``"PlanarArmReach-v0"``, for plot titles."""
     return env_id.split("/")[-1]
@@ -340,7 +372,7 @@ def short_name(env_id: str) -> str:
 def experiment_command(config: TrainConfig, configurations: list[str] = EXPERIMENT) -> dict[str, Any]:
     """The paper's comparison: RMP2Policy vs the neural net, with NPG and PPO, over the seeds.
 
-    Writes ``summary.json`` / ``summary.csv`` (per configuration, over seeds), ``learning_curves.png``
+    Writes ``summary.json`` / ``summary.csv`` (per configuration, over seeds), ``per_seed.csv``, ``learning_curves.png``
     (Figure 2 style) and ``trajectories.png`` (Figure 1 style: 4 seeds of each NPG policy on two
     tasks of each evaluation: point reach in and out of distribution, the arm's end effector on its
     tasks) under ``--out``.
@@ -377,6 +409,7 @@ def experiment_command(config: TrainConfig, configurations: list[str] = EXPERIME
     lines = [",".join(["configuration", *columns])]
     lines += [",".join([name, *(f"{row[c]:.6g}" for c in columns)]) for name, row in table.items()]
     (out / "summary.csv").write_text("\n".join(lines) + "\n")
+    write_per_seed_csv(all_summaries, out / "per_seed.csv")
     curves = {name: [read_progress(Path(s["directory"])) for s in summaries] for name, summaries in all_summaries.items()}
     paper = PAPER_RETURNS if config.env in POINT_REACH_IDS else None
     title = f"{short_name(config.env)}, training return"
@@ -399,7 +432,7 @@ def experiment_command(config: TrainConfig, configurations: list[str] = EXPERIME
     if panels:
         plot_trajectories(panels, out / "trajectories.png", PLOT_EXTENT.get(config.env, 10.0))
     print(json.dumps(table, indent=2))
-    print(f"wrote {out}/summary.json, summary.csv, learning_curves.png, trajectories.png")
+    print(f"wrote {out}/summary.json, summary.csv, per_seed.csv, learning_curves.png, trajectories.png")
     return table
 
 

@@ -118,4 +118,6 @@ def test_experiment_runs_every_configuration(tmp_path, env_id, evaluations):
     table = train.main(["experiment", "--env", env_id, "--iterations", "1", "--out", str(tmp_path), *TINY])
     assert set(table) == {"npg-rmp2", "npg-nn", "ppo-rmp2", "ppo-nn"}
     assert {key.split("_")[1] for key in table["npg-rmp2"] if key.startswith("eval_")} == evaluations
-    assert {"summary.json", "summary.csv", "learning_curves.png", "trajectories.png"} <= run_files(tmp_path)
+    assert {"summary.json", "summary.csv", "per_seed.csv", "learning_curves.png", "trajectories.png"} <= run_files(tmp_path)
+    per_seed = (tmp_path / "per_seed.csv").read_text().splitlines()
+    assert len(per_seed) == 1 + 4 and per_seed[1].startswith("npg-rmp2,0,")
