@@ -28,7 +28,9 @@ def test_readme_has_exactly_two_setup_commands_and_ci_runs_the_test_one():
     assert test_command in ci_lines, "CI must run the README's test command verbatim"
 
 
-@pytest.mark.parametrize("document", ["README.md", "docs/solver.md", "docs/policies.md", "docs/npg.md", "docs/envs.md"])
+@pytest.mark.parametrize(
+    "document", ["README.md", "docs/solver.md", "docs/policies.md", "docs/npg.md", "docs/envs.md", "docs/results.md"]
+)
 def test_python_examples_run(document):
     blocks = python_blocks(ROOT / document)
     assert blocks, f"{document} has no python example"
