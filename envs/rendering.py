@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 
-from envs.planar_arm_core import ArmTasks, joint_positions
+from envs.planar_arm_core import ArmTasks, joint_positions, segment_distances
 
 __all__ = ["render_arm", "render_scene"]
 
@@ -51,8 +49,17 @@ def render_scene(
 
 
 def render_arm(tasks: ArmTasks, index: int, link_length: float, size: int = 256) -> np.ndarray:
-    """Draw arm ``index`` of :class:`envs.planar_arm_core.ArmTasks`: links as dotted segments, the
-    end effector as the robot, on the square ``[-1, 1]^2`` around the base."""
+    """Draw arm ``index`` of :class:`envs.planar_arm_core.ArmTasks` on the square ``[-1, 1]^2``
+    around the base: obstacles, goal, the links as 3-pixel-wide segments, base and end effector."""
+    view = 1.0
     links = joint_positions(tasks.q[index], link_length)
-    samples = [start + t * (end - start) for start, end in itertools.pairwise(links) for t in np.linspace(0, 1, 8)]
-    return render_scene(links[-1], tasks.goal[index], tasks.centers[index], tasks.radii[index], samples, view=1.0, size=size)
+    image = render_scene(links[-1], tasks.goal[index], tasks.centers[index], tasks.radii[index], [], view, size)
+    pixel = 2.0 * view / size
+    coordinates = (np.arange(size) + 0.5) * pixel - view
+    xs, ys = np.meshgrid(coordinates, coordinates[::-1])
+    points = np.stack((xs, ys), axis=-1).reshape(-1, 2)
+    distances = segment_distances(links, points).min(axis=0).reshape(size, size)  # to the nearest link
+    image[distances <= 1.5 * pixel] = TRAIL
+    for point, radius in ((links[0], 3), (links[-1], 4)):  # base, then the end effector on top
+        image[(xs - point[0]) ** 2 + (ys - point[1]) ** 2 <= (radius * pixel) ** 2] = ROBOT
+    return image

@@ -140,6 +140,18 @@ def test_joint_speed_is_capped_and_bad_actions_raise():
         PlanarArmEnv(links=3)
 
 
+def test_rgb_array_shows_obstacles_goal_links_and_end_effector():
+    from envs.rendering import GOAL, OBSTACLE, ROBOT, TRAIL
+
+    env = gym.make(ARM_ID, render_mode="rgb_array")
+    env.reset(seed=0, options=dict(q=[0.0, 0.0, 0.0], goal=[0.0, 0.5], obstacles=[[-0.5, -0.5, 0.1]]))
+    image = env.render()
+    assert image.shape == (256, 256, 3) and image.dtype == np.uint8
+    assert {GOAL, OBSTACLE, ROBOT, TRAIL} <= {tuple(pixel) for pixel in image.reshape(-1, 3)}
+    # The stretched arm lies along +x from the centre: the row through the base is link-coloured there.
+    assert tuple(image[128, 160]) == TRAIL and tuple(image[128, 96]) != TRAIL
+
+
 def test_link_count_is_configurable():
     env = gym.make(ARM_ID, n_links=5, link_length=0.15)
     observation, _ = env.reset(seed=0)
