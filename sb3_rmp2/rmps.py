@@ -121,8 +121,9 @@ class VelocityCap(nn.Module):
     sits in joint space next to :class:`Damping`: the env clips joint speeds at 1 rad/s, and
     without this leaf the policy asks for accelerations the clip then discards, among them the
     ones a barrier needs to turn the arm away from an obstacle. The default ``mass`` of 100 is
-    measured (docs/results.md): deterministic arm policies with random learned weights collided
-    in 70 of 2000 episodes without the leaf, 32 with ``mass=1``, 15 with 10, none with 100.
+    measured (docs/policies.md, ``python -m sb3_rmp2.bench.arm_safety``): deterministic arm
+    policies with random learned weights collided in 70 of 2000 episodes without the leaf, 32 with
+    ``mass=1``, 15 with 10, none with 100.
 
     :param max_speed: the hard limit (the arm env's ``max_joint_speed``).
     :param soft_speed: where braking starts, ``0 <= soft_speed < max_speed``.
