@@ -216,3 +216,17 @@ def test_rmp2_policy_trains_on_the_arm_with_another_graph():
     model.learn(64)
     actions, _ = model.predict(arm_observations(3).numpy(), deterministic=True)
     assert actions.shape == (3, 3) and np.isfinite(actions).all()
+
+
+def test_arm_graph_leaves_and_bad_arguments():
+    from sb3_rmp2.graphs import PlanarArmGraph
+
+    observation = arm_observations(2)
+    assert len(PlanarArmGraph().build(observation)[3]) == 4  # goal, barriers, damping, velocity cap
+    assert len(PlanarArmGraph(velocity_cap=False).build(observation)[3]) == 3
+    assert PlanarArmGraph().barrier_margin == pytest.approx(0.03125)
+    assert PlanarArmGraph(barrier_margin=0.0).barrier_margin == 0.0
+    with pytest.raises(ValueError, match="barrier_margin must be >= 0"):
+        PlanarArmGraph(barrier_margin=-0.1)
+    with pytest.raises(ValueError, match="VelocityCap needs"):
+        PlanarArmGraph(velocity_cap_kwargs=dict(soft_speed=2.0))
