@@ -44,6 +44,12 @@ class TrainConfig:
     algorithm: str = field(default="npg", metadata={"help": f"one of {ALGORITHMS}"})
     policy: str = field(default="rmp2", metadata={"help": "rmp2 (RMP2Policy) or nn (the paper's MLP baseline)"})
     env: str = field(default="sb3_rmp2/PointReach-v0", metadata={"help": "Gymnasium id to train on"})
+    env_kwargs: str = field(
+        default="{}",
+        metadata={
+            "help": "JSON object of training-env arguments, e.g. '{\"collision_penalty\": 10}'; evaluation uses the defaults"
+        },
+    )
     iterations: int = field(default=30, metadata={"help": "training iterations (rollout + update)"})
     timesteps: int | None = field(default=None, metadata={"help": "budget in timesteps; overrides --iterations"})
     n_envs: int = field(default=32, metadata={"help": "parallel environments (robots) per rollout"})
@@ -78,6 +84,12 @@ class TrainConfig:
                 raise ValueError(f"--{name.replace('_', '-')} must be one of {allowed}, got {getattr(self, name)!r}")
         if self.preset not in (None, "paper"):
             raise ValueError(f"--preset must be 'paper' or absent, got {self.preset!r}")
+        try:
+            env_kwargs = json.loads(self.env_kwargs)
+        except json.JSONDecodeError as error:
+            raise ValueError(f"--env-kwargs must be a JSON object, got {self.env_kwargs!r} ({error})") from None
+        if not isinstance(env_kwargs, dict):
+            raise ValueError(f"--env-kwargs must be a JSON object, got {self.env_kwargs!r}")
         if self.compile and self.env not in POINT_REACH_IDS:
             raise ValueError(f"--compile is implemented for the point-reach graph only, not --env {self.env}")
         for name in ("iterations", "n_envs", "n_steps", "workers", "eval_episodes", "checkpoint_every"):
@@ -106,14 +118,14 @@ def make_env(config: TrainConfig, seed: int):
 
     from sb3_rmp2.vec_env import PlanarArmVecEnv, PointReachVecEnv
 
+    env_kwargs = json.loads(config.env_kwargs)
     if config.env in POINT_REACH_IDS:
-        env = PointReachVecEnv(
-            config.n_envs, variant=POINT_REACH_IDS[config.env], collision_check=config.training_collision_check
-        )
+        env_kwargs = {"collision_check": config.training_collision_check, **env_kwargs}
+        env = PointReachVecEnv(config.n_envs, variant=POINT_REACH_IDS[config.env], **env_kwargs)
     elif config.env == ARM_ID:
-        env = PlanarArmVecEnv(config.n_envs)
+        env = PlanarArmVecEnv(config.n_envs, **env_kwargs)
     else:
-        return make_vec_env(config.env, n_envs=config.n_envs, seed=seed)
+        return make_vec_env(config.env, n_envs=config.n_envs, seed=seed, env_kwargs=env_kwargs)
     env.seed(seed)
     return VecMonitor(env)
 

@@ -53,6 +53,13 @@ def test_the_arm_trains_evaluates_and_plots(tmp_path, policy):
     assert set(results) == {"arm"} and results["arm"]["episodes"] == 2
 
 
+def test_env_kwargs_reach_the_training_env_only(tmp_path):
+    config = train.config_from_argv(["--env", train.ARM_ID, "--env-kwargs", '{"collision_penalty": 10}', "--n-envs", "2"])
+    env = train.make_env(config, seed=0)
+    assert env.get_attr("config")[0].collision_penalty == 10
+    assert train.make_env(train.config_from_argv(["--n-envs", "2"]), seed=0).get_attr("config")[0].collision_check == "sampled"
+
+
 def test_resume_continues_from_the_checkpoint(tmp_path):
     train.main(["train", "--iterations", "2", "--out", str(tmp_path), *TINY])
     (summary,) = train.main(["train", "--iterations", "4", "--resume", "--out", str(tmp_path), *TINY])
@@ -97,6 +104,8 @@ def test_plot_command_writes_learning_curves(tmp_path):
         (["train", "--iterations", "0"], "--iterations must be >= 1"),
         (["train", "--preset", "fast"], "--preset must be"),
         (["train", "--env", "sb3_rmp2/PlanarArmReach-v0", "--compile"], "--compile is implemented for the point-reach"),
+        (["train", "--env-kwargs", "{penalty: 1}"], "--env-kwargs must be a JSON object"),
+        (["train", "--env-kwargs", "[1]"], "--env-kwargs must be a JSON object"),
         (["evaluate", "missing/model.zip"], "no model at"),
     ],
 )
