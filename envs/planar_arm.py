@@ -18,9 +18,9 @@ from envs.planar_arm_core import (
     segment_distances,
     step_tasks,
 )
-from envs.point_reach_core import check_actions
 from envs.rendering import render_arm
 from envs.spec import PlanarArmSpec
+from envs.task_batch import check_actions
 
 __all__ = [
     "PlanarArmConfig",
@@ -130,11 +130,7 @@ class PlanarArmEnv(gym.Env):
 
     def step(self, action):
         transition = step_tasks(self.tasks, check_actions(action, None, self.config.n_links), self.config)
-        info = {
-            "collision": bool(transition.collision[0]),
-            "distance_to_goal": float(transition.distance_to_goal[0]),
-            "is_success": bool(transition.is_success[0]),
-        }
+        info = transition.info(0)
         if self.render_mode == "human":
             self.render()
         return observe(self.tasks)[0], float(transition.reward[0]), False, False, info

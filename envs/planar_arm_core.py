@@ -11,11 +11,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from envs.point_reach_core import Transition
+from envs import task_batch
 from envs.spec import PLACEHOLDER_RADIUS, PlanarArmSpec
+from envs.task_batch import Transition
 
 __all__ = [
-    "RESET_OPTIONS",
     "ArmTasks",
     "PlanarArmConfig",
     "apply_reset_options",
@@ -172,43 +172,20 @@ def sample_task(rng: np.random.Generator, config: PlanarArmConfig) -> ArmTasks:
     return tasks
 
 
-RESET_OPTIONS = ("q", "qd", "goal", "obstacles")
-
-
 def apply_reset_options(tasks: ArmTasks, options: dict, config: PlanarArmConfig) -> None:
-    """Fix parts of arm 0's task: ``q``, ``qd`` (n,), ``goal`` (2,), ``obstacles`` (k, 3) rows of centre x, y, radius."""
-    if not isinstance(options, dict):
-        raise TypeError(f"options must be a dict, got {type(options).__name__}")
-    unknown = set(options) - set(RESET_OPTIONS)
-    if unknown:
-        raise ValueError(f"unknown reset options {sorted(unknown)}; expected some of {list(RESET_OPTIONS)}")
+    """Fix parts of arm 0's task: ``q``, ``qd`` (n,), ``goal`` (2,), ``obstacles`` (k, 3) rows of centre x, y, radius.
+
+    Angles are wrapped to ``[-pi, pi)`` and speeds clipped to the limit, as the dynamics keep them.
+    """
     widths = {"q": config.n_links, "qd": config.n_links, "goal": 2}
-    for name, width in widths.items():
-        if name in options:
-            value = np.asarray(options[name], dtype=np.float64)
-            if value.shape != (width,) or not np.isfinite(value).all():
-                raise ValueError(f"reset option {name!r} must be {width} finite numbers, got {options[name]!r}")
-            getattr(tasks, name)[0] = value
+    task_batch.apply_reset_options(tasks, options, widths, config.max_obstacles)
     tasks.q[0] = wrap_angles(tasks.q[0])
     tasks.qd[0] = np.clip(tasks.qd[0], -config.max_joint_speed, config.max_joint_speed)
-    if "obstacles" in options:
-        obstacles = np.asarray(options["obstacles"], dtype=np.float64)
-        valid = obstacles.ndim == 2 and obstacles.shape[1] == 3 and len(obstacles) <= config.max_obstacles
-        if not valid or not np.isfinite(obstacles).all():
-            raise ValueError(
-                f"reset option 'obstacles' must be at most {config.max_obstacles} finite rows "
-                f"(centre x, centre y, radius), got {options['obstacles']!r}"
-            )
-        tasks.centers[0] = 0.0
-        tasks.radii[0] = PLACEHOLDER_RADIUS
-        tasks.centers[0, : len(obstacles)] = obstacles[:, :2]
-        tasks.radii[0, : len(obstacles)] = obstacles[:, 2]
 
 
 def observe(tasks: ArmTasks) -> np.ndarray:
     """Flat float32 observations ``(N, spec.size)`` in the order of :class:`envs.spec.PlanarArmSpec`."""
-    obstacles = np.concatenate((tasks.centers, tasks.radii[..., None]), axis=2).reshape(len(tasks.radii), -1)
-    return np.concatenate((tasks.q, tasks.qd, tasks.goal, obstacles), axis=1).astype(np.float32)
+    return task_batch.observe((tasks.q, tasks.qd, tasks.goal), tasks.centers, tasks.radii)
 
 
 def step_tasks(tasks: ArmTasks, action: np.ndarray, config: PlanarArmConfig) -> Transition:

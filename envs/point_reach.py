@@ -13,12 +13,12 @@ from envs.point_reach_core import (
     PointReachConfig,
     Tasks,
     apply_reset_options,
-    check_actions,
     observe,
     sample_task,
     step_tasks,
 )
 from envs.rendering import render_scene
+from envs.task_batch import check_actions
 
 __all__ = ["PointReachEnv", "action_space", "observation_space"]
 
@@ -123,11 +123,7 @@ class PointReachEnv(gym.Env):
         sampled = self.np_random.integers(self.config.substeps, size=1) if self.config.collision_check == "sampled" else None
         transition = step_tasks(self.tasks, actions, self.config, sampled)
         self.trail.append(self.tasks.position[0].copy())
-        info = {
-            "collision": bool(transition.collision[0]),
-            "distance_to_goal": float(transition.distance_to_goal[0]),
-            "is_success": bool(transition.is_success[0]),
-        }
+        info = transition.info(0)
         if self.render_mode == "human":
             self.render()
         return observe(self.tasks)[0], float(transition.reward[0]), bool(transition.terminated[0]), False, info

@@ -10,7 +10,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from envs import task_batch
 from envs.spec import PLACEHOLDER_RADIUS, PointReachSpec
+from envs.task_batch import Transition
 
 __all__ = [
     "OUT_OF_DISTRIBUTION",
@@ -18,9 +20,7 @@ __all__ = [
     "VARIANTS",
     "PointReachConfig",
     "Tasks",
-    "Transition",
     "apply_reset_options",
-    "check_actions",
     "collides",
     "integrate",
     "observe",
@@ -189,40 +189,14 @@ def sample_task(rng: np.random.Generator, config: PointReachConfig) -> Tasks:
     return tasks
 
 
-RESET_OPTIONS = ("position", "velocity", "goal", "obstacles")
-
-
 def apply_reset_options(tasks: Tasks, options: dict, config: PointReachConfig) -> None:
     """Fix parts of robot 0's task: ``position``, ``velocity``, ``goal`` (2,), ``obstacles`` (k, 3)."""
-    if not isinstance(options, dict):
-        raise TypeError(f"options must be a dict, got {type(options).__name__}")
-    unknown = set(options) - set(RESET_OPTIONS)
-    if unknown:
-        raise ValueError(f"unknown reset options {sorted(unknown)}; expected some of {list(RESET_OPTIONS)}")
-    for name in ("position", "velocity", "goal"):
-        if name in options:
-            value = np.asarray(options[name], dtype=np.float64)
-            if value.shape != (2,) or not np.isfinite(value).all():
-                raise ValueError(f"reset option {name!r} must be 2 finite numbers, got {options[name]!r}")
-            getattr(tasks, name)[0] = value
-    if "obstacles" in options:
-        obstacles = np.asarray(options["obstacles"], dtype=np.float64)
-        valid = obstacles.ndim == 2 and obstacles.shape[1] == 3 and len(obstacles) <= config.max_obstacles
-        if not valid or not np.isfinite(obstacles).all():
-            raise ValueError(
-                f"reset option 'obstacles' must be at most {config.max_obstacles} finite rows "
-                f"(centre x, centre y, radius), got {options['obstacles']!r}"
-            )
-        tasks.centers[0] = 0.0
-        tasks.radii[0] = PLACEHOLDER_RADIUS
-        tasks.centers[0, : len(obstacles)] = obstacles[:, :2]
-        tasks.radii[0, : len(obstacles)] = obstacles[:, 2]
+    task_batch.apply_reset_options(tasks, options, {"position": 2, "velocity": 2, "goal": 2}, config.max_obstacles)
 
 
 def observe(tasks: Tasks) -> np.ndarray:
     """Flat float32 observations ``(N, spec.size)`` in the order of :mod:`envs.spec`."""
-    obstacles = np.concatenate((tasks.centers, tasks.radii[..., None]), axis=2).reshape(len(tasks.radii), -1)
-    return np.concatenate((tasks.position, tasks.velocity, tasks.goal, obstacles), axis=1).astype(np.float32)
+    return task_batch.observe((tasks.position, tasks.velocity, tasks.goal), tasks.centers, tasks.radii)
 
 
 def integrate(tasks: Tasks, acceleration: np.ndarray, config: PointReachConfig) -> np.ndarray:
@@ -263,17 +237,6 @@ def collides(
     return inside.any(axis=(1, 2))
 
 
-@dataclass
-class Transition:
-    """What one control step gave N robots: each field ``(N,)``."""
-
-    reward: np.ndarray
-    terminated: np.ndarray
-    collision: np.ndarray
-    distance_to_goal: np.ndarray
-    is_success: np.ndarray
-
-
 def step_tasks(
     tasks: Tasks, action: np.ndarray, config: PointReachConfig, sampled_frames: np.ndarray | None = None
 ) -> Transition:
@@ -297,20 +260,3 @@ def step_tasks(
         distance_to_goal=distance,
         is_success=distance <= config.goal_tolerance,
     )
-
-
-def check_actions(action: object, n: int | None, width: int = 2) -> np.ndarray:
-    """Validate actions: ``(width,)`` for a single env (``n=None``) or ``(n, width)``, all finite.
-
-    :return: ``(N, width)`` float64.
-    """
-    expected = (width,) if n is None else (n, width)
-    try:
-        array = np.asarray(action, dtype=np.float64)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"action must be numbers of shape {expected}, got {action!r}") from error
-    if array.shape != expected:
-        raise ValueError(f"action must have shape {expected}, got {array.shape}")
-    if not np.isfinite(array).all():
-        raise ValueError(f"action must be finite, got {array.tolist()}")
-    return array.reshape(-1, width)

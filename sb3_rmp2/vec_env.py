@@ -19,8 +19,9 @@ from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
 from envs import planar_arm, planar_arm_core, point_reach, point_reach_core
-from envs.point_reach_core import VARIANTS, Transition, check_actions
+from envs.point_reach_core import VARIANTS
 from envs.rendering import render_arm, render_scene
+from envs.task_batch import Transition, check_actions
 
 __all__ = ["BatchedTaskVecEnv", "PlanarArmVecEnv", "PointReachVecEnv"]
 
