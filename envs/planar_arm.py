@@ -100,27 +100,6 @@ class PlanarArmEnv(gym.Env):
         self.render_mode = render_mode
         self.tasks = ArmTasks.empty(1, self.config)
 
-    # The state of the one arm, for code (and tests) that read or set it directly.
-    @property
-    def q(self) -> np.ndarray:
-        return self.tasks.q[0]
-
-    @property
-    def qd(self) -> np.ndarray:
-        return self.tasks.qd[0]
-
-    @property
-    def goal(self) -> np.ndarray:
-        return self.tasks.goal[0]
-
-    @property
-    def centers(self) -> np.ndarray:
-        return self.tasks.centers[0]
-
-    @property
-    def radii(self) -> np.ndarray:
-        return self.tasks.radii[0]
-
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         self.tasks = sample_task(self.np_random, self.config)

@@ -78,10 +78,12 @@ def test_seeding_and_tasks_start_collision_free():
     np.testing.assert_array_equal(first, second)
     for seed in range(50):
         env.reset(seed=seed)
-        real = env.radii > 0
-        links = joint_positions(env.q, env.config.link_length)
-        assert (segment_distances(links, env.centers[real]).min(axis=0) - env.radii[real] >= env.config.clearance - 1e-9).all()
-        assert np.linalg.norm(env.goal) <= 0.75
+        tasks = env.tasks
+        real = tasks.radii[0] > 0
+        links = joint_positions(tasks.q[0], env.config.link_length)
+        clearances = segment_distances(links, tasks.centers[0, real]).min(axis=0) - tasks.radii[0, real]
+        assert (clearances >= env.config.clearance - 1e-9).all()
+        assert np.linalg.norm(tasks.goal[0]) <= 0.75
 
 
 def test_collision_is_detected_and_penalised():
