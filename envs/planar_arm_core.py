@@ -200,11 +200,13 @@ def step_tasks(tasks: ArmTasks, action: np.ndarray, config: PlanarArmConfig) -> 
     acceleration = config.max_joint_acceleration * np.clip(action, -1.0, 1.0)
     fractions = np.arange(1, config.substeps + 1) / config.substeps
     frames = tasks.q[:, None, :] + fractions[None, :, None] * (tasks.qd * config.dt)[:, None, :]  # (N, S, n)
-    distances = segment_distances(joint_positions(frames, config.link_length), tasks.centers[:, None])  # (N, S, n, K)
+    positions = joint_positions(frames, config.link_length)  # (N, S, n + 1, 2)
+    distances = segment_distances(positions, tasks.centers[:, None])  # (N, S, n, K)
     collision = (distances <= tasks.radii[:, None, None, :]).any(axis=(1, 2, 3))  # placeholders: radius -1 < 0
     tasks.q = wrap_angles(frames[:, -1])
     tasks.qd = np.clip(tasks.qd + acceleration * config.dt, -config.max_joint_speed, config.max_joint_speed)
-    distance = np.linalg.norm(joint_positions(tasks.q, config.link_length)[:, -1] - tasks.goal, axis=1)
+    # The last sub-frame is the new configuration: its end effector, not a second forward kinematics.
+    distance = np.linalg.norm(positions[:, -1, -1] - tasks.goal, axis=1)
     return Transition(
         reward=-distance - config.collision_penalty * collision,
         terminated=np.zeros(len(distance), dtype=bool),
