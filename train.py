@@ -136,14 +136,17 @@ def make_model(config: TrainConfig, seed: int, env, log_directory: Path):
     import sb3_rmp2
     from sb3_rmp2.graphs import PlanarArmGraph
 
-    # Acceleration per unit of action, from the env's published spec (50 point reach, 10 the arm).
-    action_scale = env.get_attr("task_spec")[0].action_scale if config.env in (*POINT_REACH_IDS, ARM_ID) else 1.0
+    # Our envs publish their observation layout and acceleration per unit of action (50 point
+    # reach, 10 the arm); the graph reads the env's own spec, so --env-kwargs that change it work.
+    task_spec = env.get_attr("task_spec")[0] if config.env in (*POINT_REACH_IDS, ARM_ID) else None
+    action_scale = task_spec.action_scale if task_spec is not None else 1.0
     if config.policy == "rmp2":
         policy = "RMP2Policy"
         graph_kwargs = dict(backend="forward", compile=True) if config.compile else dict(backend=config.backend)
+        if task_spec is not None:
+            graph_kwargs["spec"] = task_spec
         policy_kwargs: dict[str, Any] = dict(log_std_init=0.0, graph_kwargs=graph_kwargs)
         if config.env == ARM_ID:
-            graph_kwargs["spec"] = env.get_attr("task_spec")[0]
             policy_kwargs["graph_class"] = PlanarArmGraph
     else:
         policy = "MlpPolicy"
