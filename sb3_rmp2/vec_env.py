@@ -31,7 +31,7 @@ class BatchedTaskVecEnv(VecEnv):
 
     A subclass sets ``config``, ``task_spec`` and ``tasks`` (a batch with ``set_row``) and
     implements :meth:`_sample` (one robot's task), :meth:`_transition` (one step of all robots),
-    :meth:`_observe` and :meth:`_image`.
+    :meth:`_observe`, :meth:`_image` and :meth:`robot_positions` (for trajectories).
     """
 
     def __init__(
