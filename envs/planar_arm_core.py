@@ -13,7 +13,7 @@ import numpy as np
 
 from envs import task_batch
 from envs.spec import PLACEHOLDER_RADIUS, PlanarArmSpec
-from envs.task_batch import Transition
+from envs.task_batch import TaskRows, Transition
 
 __all__ = [
     "ArmTasks",
@@ -120,7 +120,7 @@ def wrap_angles(q: np.ndarray) -> np.ndarray:
 
 
 @dataclass
-class ArmTasks:
+class ArmTasks(TaskRows):
     """State and task of N arms: arrays with a leading dimension N."""
 
     q: np.ndarray  # (N, n) joint angles
@@ -138,11 +138,6 @@ class ArmTasks:
             centers=np.zeros((n, config.max_obstacles, 2)),
             radii=np.full((n, config.max_obstacles), PLACEHOLDER_RADIUS),
         )
-
-    def set_row(self, index: int, other: ArmTasks) -> None:
-        """Copy arm 0 of ``other`` into row ``index``."""
-        for name in ("q", "qd", "goal", "centers", "radii"):
-            getattr(self, name)[index] = getattr(other, name)[0]
 
 
 def _uniform_in_disk(rng: np.random.Generator, radius: float) -> np.ndarray:

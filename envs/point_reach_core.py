@@ -12,7 +12,7 @@ import numpy as np
 
 from envs import task_batch
 from envs.spec import PLACEHOLDER_RADIUS, PointReachSpec
-from envs.task_batch import Transition
+from envs.task_batch import TaskRows, Transition
 
 __all__ = [
     "OUT_OF_DISTRIBUTION",
@@ -133,7 +133,7 @@ VARIANTS = {"train": TRAINING, "ood": OUT_OF_DISTRIBUTION}
 
 
 @dataclass
-class Tasks:
+class Tasks(TaskRows):
     """State and task of N robots: arrays with a leading dimension N."""
 
     position: np.ndarray  # (N, 2)
@@ -151,11 +151,6 @@ class Tasks:
             centers=np.zeros((n, max_obstacles, 2)),
             radii=np.full((n, max_obstacles), PLACEHOLDER_RADIUS),
         )
-
-    def set_row(self, index: int, other: Tasks) -> None:
-        """Copy robot 0 of ``other`` into row ``index``."""
-        for name in ("position", "velocity", "goal", "centers", "radii"):
-            getattr(self, name)[index] = getattr(other, name)[0]
 
 
 def _sample_goal(rng: np.random.Generator, config: PointReachConfig) -> np.ndarray:

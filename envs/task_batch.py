@@ -7,14 +7,23 @@ check actions, apply reset options, flatten observations and report a step.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
 
 from envs.spec import PLACEHOLDER_RADIUS
 
-__all__ = ["Transition", "apply_reset_options", "check_actions", "observe"]
+__all__ = ["TaskRows", "Transition", "apply_reset_options", "check_actions", "observe"]
+
+
+class TaskRows:
+    """Mixin of the task dataclasses, whose every field is an array with a leading dimension N."""
+
+    def set_row(self, index: int, other: TaskRows) -> None:
+        """Copy robot 0 of ``other`` (a batch of one) into row ``index``."""
+        for field in fields(self):
+            getattr(self, field.name)[index] = getattr(other, field.name)[0]
 
 
 @dataclass
