@@ -98,12 +98,18 @@ def _check_episodes(episodes: int) -> None:
 
 
 def evaluate_point_reach(
-    model, variant: str = "train", episodes: int = 100, seed: int = 0, keep_trajectories: int = 0, deterministic: bool = True
+    model,
+    variant: str = "train",
+    episodes: int = 100,
+    seed: int = 0,
+    keep_trajectories: int = 0,
+    deterministic: bool = True,
+    **overrides: Any,
 ) -> Evaluation:
     """:func:`evaluate` on ``episodes`` point-reach tasks of ``variant`` (``"train"`` or ``"ood"``),
-    with the full dt/10 collision check."""
+    with the full dt/10 collision check (``overrides``: other fields of ``PointReachConfig``)."""
     _check_episodes(episodes)
-    env = PointReachVecEnv(episodes, variant=variant)
+    env = PointReachVecEnv(episodes, variant=variant, **{**overrides, "collision_check": "full"})
     return evaluate(model, env, seed, keep_trajectories, deterministic, variant)
 
 

@@ -1,8 +1,13 @@
-"""Plots of training logs and trajectories (matplotlib, imported lazily, Agg backend)."""
+"""Plots of training logs and trajectories (matplotlib, imported lazily, Agg backend).
+
+Each ``*_figure`` function returns the matplotlib ``Figure`` (tests read its titles, labels and
+legends); each ``plot_*`` function draws one and saves it.
+"""
 
 from __future__ import annotations
 
 import csv
+import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -10,9 +15,19 @@ import numpy as np
 
 from sb3_rmp2.evaluation import Trajectory
 
-__all__ = ["plot_learning_curves", "plot_trajectories", "read_progress"]
+__all__ = [
+    "learning_curve_figure",
+    "plot_learning_curves",
+    "plot_run_learning_curves",
+    "plot_trajectories",
+    "read_progress",
+    "run_curves",
+    "trajectory_figure",
+]
 
 COLORS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
+SEED_LINESTYLES = ["-", "--", ":", "-."]
+RETURN_METRIC = "rollout/ep_rew_mean"
 
 
 def _pyplot():
@@ -46,17 +61,42 @@ def read_progress(run_directory: Path) -> dict[str, np.ndarray]:
     return {column: values[order] for column, values in table.items()}
 
 
-def plot_learning_curves(
+def run_curves(directories: Sequence[Path]) -> tuple[dict[str, list[dict[str, np.ndarray]]], dict]:
+    """The progress tables of train.py runs grouped by configuration (``"npg-rmp2"``), and the
+    settings the plot's labels need (env id, envs and steps per iteration) from their config.json.
+
+    A directory is a run (it holds ``config.json``) or a folder of runs (``*/config.json``).
+    """
+    runs: dict[str, list[dict[str, np.ndarray]]] = {}
+    settings: dict = {}
+    for directory in directories:
+        directory = Path(directory)
+        found = (
+            [directory] if (directory / "config.json").exists() else sorted(p.parent for p in directory.glob("*/config.json"))
+        )
+        if not found:
+            raise FileNotFoundError(f"{directory} holds no run (no config.json in it or in its subfolders)")
+        for run in found:
+            config = json.loads((run / "config.json").read_text())
+            runs.setdefault(f"{config['algorithm']}-{config['policy']}", []).append(read_progress(run))
+            settings = settings or config
+    return runs, settings
+
+
+def learning_curve_figure(
     runs: Mapping[str, Sequence[dict[str, np.ndarray]]],
-    path: Path,
-    metric: str = "rollout/ep_rew_mean",
-    title: str = "",
+    title: str,
+    steps_per_iteration: str = "",
     paper_values: Mapping[str, float] | None = None,
-) -> None:
+    metric: str = RETURN_METRIC,
+):
     """Figure 2 style: per configuration, the median over seeds of ``metric`` per iteration with the
     first-to-third quartile shaded. ``runs`` maps a label to the progress tables of its seeds."""
     plt = _pyplot()
+    from matplotlib.patches import Patch
+
     figure, axis = plt.subplots(figsize=(6.5, 4))
+    handles = []
     for index, (label, tables) in enumerate(runs.items()):
         color = COLORS[index % len(COLORS)]
         curves = [table[metric] for table in tables if metric in table]
@@ -66,43 +106,98 @@ def plot_learning_curves(
         stacked = np.stack([curve[:length] for curve in curves])
         iterations = np.arange(1, length + 1)
         low, median, high = np.nanpercentile(stacked, [25, 50, 75], axis=0)
-        axis.plot(iterations, median, color=color, label=f"{label} ({len(curves)} seeds)")
-        axis.fill_between(iterations, low, high, color=color, alpha=0.25)
+        seeds = f"median of {len(curves)} seeds" if len(curves) > 1 else "1 seed"
+        (line,) = axis.plot(iterations, median, color=color, label=f"{label} ({seeds})")
+        handles.append(line)
+        if len(curves) > 1:
+            axis.fill_between(iterations, low, high, color=color, alpha=0.25)
         if paper_values and label in paper_values:
-            axis.axhline(paper_values[label], color=color, linestyle=":", linewidth=1)
-    axis.set_xlabel("iteration")
-    axis.set_ylabel(metric)
+            handles.append(
+                axis.axhline(
+                    paper_values[label], color=color, linestyle=":", linewidth=1, label=f"{label}: paper, 500 iterations"
+                )
+            )
+    if any(len(tables) > 1 for tables in runs.values()):
+        handles.append(Patch(color="0.5", alpha=0.25, label="first to third quartile over seeds"))
+    axis.set_xlabel(f"iteration{f' ({steps_per_iteration})' if steps_per_iteration else ''}")
+    axis.set_ylabel("mean training episode return" if metric == RETURN_METRIC else metric)
     axis.set_title(title)
-    axis.legend(fontsize=8)
+    axis.legend(handles=handles, fontsize=8)
     figure.tight_layout()
-    figure.savefig(path, dpi=120)
-    plt.close(figure)
+    return figure
 
 
-def plot_trajectories(
-    panels: Sequence[tuple[str, Mapping[str, Sequence[Trajectory]]]], path: Path, extent: float = 10.0
+def plot_learning_curves(
+    runs: Mapping[str, Sequence[dict[str, np.ndarray]]],
+    path: Path,
+    title: str = "training return per iteration",
+    steps_per_iteration: str = "",
+    paper_values: Mapping[str, float] | None = None,
+    metric: str = RETURN_METRIC,
 ) -> None:
+    """:func:`learning_curve_figure`, saved to ``path``."""
+    figure = learning_curve_figure(runs, title, steps_per_iteration, paper_values, metric)
+    figure.savefig(path, dpi=120)
+    _pyplot().close(figure)
+
+
+def plot_run_learning_curves(directories: Sequence[Path], path: Path, paper_values: Mapping[str, float] | None = None) -> None:
+    """The learning curves of train.py runs (see :func:`run_curves`), labelled from their settings:
+    what ``train`` writes beside a run and what ``plot`` and ``experiment`` write look the same."""
+    runs, config = run_curves(directories)
+    env = str(config.get("env", "")).split("/")[-1]
+    steps = f"{config['n_envs']} envs × {config['n_steps']} steps each" if "n_envs" in config else ""
+    plot_learning_curves(runs, path, f"{env}: training return per iteration", steps, paper_values)
+
+
+def trajectory_figure(panels: Sequence[tuple[str, Mapping[str, Trajectory]]], extent: float = 10.0):
     """Figure 1 style: one panel per task; in each, the obstacles, goal and start of the task and
-    one path per policy and seed. ``panels`` is ``[(title, {policy label: [trajectory per seed]})]``;
-    all trajectories of a panel share its task. Panels show ``[-extent, extent]^2``."""
+    one path per policy and seed. ``panels`` is ``[(title, {"<policy> seed <k>": trajectory})]``;
+    all trajectories of a panel share its task. Colour = policy (the label up to " seed"), line
+    style = seed. Panels show ``[-extent, extent]^2`` metres."""
     plt = _pyplot()
-    figure, axes = plt.subplots(1, len(panels), figsize=(3.6 * len(panels), 3.8), squeeze=False)
-    for axis, (title, by_policy) in zip(axes[0], panels, strict=True):
-        first = next(iter(by_policy.values()))[0]
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    figure, axes = plt.subplots(1, len(panels), figsize=(3.6 * len(panels), 4.4), squeeze=False)
+    policies: list[str] = []
+    handles: dict[str, object] = {}
+    for axis, (title, by_label) in zip(axes[0], panels, strict=True):
+        first = next(iter(by_label.values()))
         for center, radius in zip(first.centers, first.radii, strict=True):
             if radius > 0:
                 axis.add_patch(plt.Circle(center, radius, color="0.75"))
-        for policy_index, (label, trajectories) in enumerate(by_policy.items()):
-            color = COLORS[policy_index % len(COLORS)]
-            for index, trajectory in enumerate(trajectories):
-                axis.plot(*trajectory.positions.T, color=color, linewidth=1.2, label=label if index == 0 else None)
+        seeds_seen: dict[str, int] = {}
+        for label, trajectory in by_label.items():
+            policy = label.split(" seed")[0]
+            if policy not in policies:
+                policies.append(policy)
+            color = COLORS[policies.index(policy) % len(COLORS)]
+            style = SEED_LINESTYLES[seeds_seen.get(policy, 0) % len(SEED_LINESTYLES)]
+            seeds_seen[policy] = seeds_seen.get(policy, 0) + 1
+            (line,) = axis.plot(*trajectory.positions.T, color=color, linestyle=style, linewidth=1.2, label=label)
+            handles.setdefault(label, line)
         axis.plot(*first.positions[0], "ko", markersize=4)
         axis.plot(*first.goal, "*", color="tab:green", markersize=12)
         axis.set_title(title, fontsize=9)
         axis.set_aspect("equal")
         axis.set_xlim(-extent, extent)
         axis.set_ylim(-extent, extent)
-    axes[0][0].legend(fontsize=7, loc="lower left")
-    figure.tight_layout()
+        axis.set_xlabel("x (m)")
+        axis.set_ylabel("y (m)")
+    marks = [
+        Line2D([], [], marker="o", color="k", linestyle="none", markersize=4, label="start"),
+        Line2D([], [], marker="*", color="tab:green", linestyle="none", markersize=10, label="goal"),
+        Patch(color="0.75", label="obstacle"),
+    ]
+    legend_handles = [*marks, *handles.values()]
+    figure.legend(handles=legend_handles, loc="lower center", ncol=min(len(legend_handles), 5), fontsize=7)
+    figure.tight_layout(rect=(0, 0.06 + 0.04 * (len(legend_handles) // 6), 1, 1))
+    return figure
+
+
+def plot_trajectories(panels: Sequence[tuple[str, Mapping[str, Trajectory]]], path: Path, extent: float = 10.0) -> None:
+    """:func:`trajectory_figure`, saved to ``path``."""
+    figure = trajectory_figure(panels, extent)
     figure.savefig(path, dpi=120)
-    plt.close(figure)
+    _pyplot().close(figure)

@@ -18,11 +18,12 @@ from stable_baselines3.common.type_aliases import Schedule
 from torch import nn
 
 from envs.spec import DEFAULT_SPEC
-from sb3_rmp2.graphs import PointReachGraph, RMPGraph
+from sb3_rmp2.graphs import PlanarArmGraph, PointReachGraph, RMPGraph
 
 __all__ = ["MLP_BASELINE_KWARGS", "RMP2Policy", "mlp_baseline_kwargs", "register_policy_aliases"]
 
 DEFAULT_VALUE_NET = (256, 128)
+SHIPPED_GRAPHS = (PointReachGraph, PlanarArmGraph)  # with their default specs
 
 
 class RMP2Policy(ActorCriticPolicy):
@@ -98,12 +99,12 @@ class RMP2Policy(ActorCriticPolicy):
         if graph.observation_size != self.observation_space.shape[0]:
             raise ValueError(
                 f"{self.graph_class.__name__} reads observations of size {graph.observation_size}, "
-                f"but the observation space has shape {self.observation_space.shape}"
+                f"but the observation space has shape {self.observation_space.shape}{self._fitting_graph_hint()}"
             )
         if (graph.action_size,) != self.action_space.shape:
             raise ValueError(
                 f"{self.graph_class.__name__} outputs actions of size {graph.action_size}, "
-                f"but the action space has shape {self.action_space.shape}"
+                f"but the action space has shape {self.action_space.shape}{self._fitting_graph_hint()}"
             )
         assert isinstance(self.action_dist, DiagGaussianDistribution)
         self._build_mlp_extractor()
@@ -116,6 +117,18 @@ class RMP2Policy(ActorCriticPolicy):
             self.mlp_extractor.value_net.apply(lambda module: self.init_weights(module, gain=math.sqrt(2)))
             self.value_net.apply(lambda module: self.init_weights(module, gain=1.0))
         self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
+
+    def _fitting_graph_hint(self) -> str:
+        """For the error of a graph that does not fit the spaces: the shipped graph that does, if any."""
+        fitting = [
+            graph_class.__name__
+            for graph_class in SHIPPED_GRAPHS
+            if (graph := graph_class()).observation_size == self.observation_space.shape[0]
+            and (graph.action_size,) == self.action_space.shape
+        ]
+        if not fitting:
+            return "; pass policy_kwargs=dict(graph_class=...) with an RMPGraph for this env"
+        return f"; for this env pass policy_kwargs=dict(graph_class={fitting[0]}) (sb3_rmp2.{fitting[0]})"
 
     @property
     def graph(self) -> RMPGraph:

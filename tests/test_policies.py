@@ -166,6 +166,11 @@ def test_wrong_observation_space_raises():
         PPO("RMP2Policy", "Pendulum-v1", **SMALL[PPO])
 
 
+def test_a_graph_that_does_not_fit_names_the_graph_that_would():
+    with pytest.raises(ValueError, match=r"reads observations of size 15.*graph_class=PlanarArmGraph"):
+        PPO("RMP2Policy", "sb3_rmp2/PlanarArmReach-v0", n_steps=8)
+
+
 def test_neural_net_baseline_configuration():
     model = PPO("MlpPolicy", ENV_ID, policy_kwargs=MLP_BASELINE_KWARGS, seed=0, **SMALL[PPO])
     assert [m.out_features for m in model.policy.mlp_extractor.policy_net if hasattr(m, "out_features")] == [64, 64]

@@ -1,13 +1,13 @@
-"""train.py: a tiny run writes everything, evaluation, resume, Ctrl-C, plots, the experiment."""
+"""The command line (sb3_rmp2.cli, train.py): a tiny run writes everything; evaluate, resume, Ctrl-C, plot, experiment."""
 
 from __future__ import annotations
 
 import json
+import sys
 
 import pytest
 
-import train
-from sb3_rmp2 import NPG
+from sb3_rmp2 import NPG, cli, training
 from sb3_rmp2.callbacks import atomic_save
 from sb3_rmp2.plots import read_progress
 
@@ -19,7 +19,7 @@ def run_files(directory):
 
 
 def test_tiny_run_writes_model_logs_and_plots(tmp_path):
-    (summary,) = train.main(["train", "--iterations", "2", "--out", str(tmp_path), *TINY])
+    (summary,) = cli.main(["train", "--iterations", "2", "--out", str(tmp_path), *TINY])
     directory = tmp_path / "npg-rmp2-seed0"
     assert {"model.zip", "checkpoint.zip", "progress.csv", "evaluation.json", "learning_curve.png", "trajectories.png"} <= (
         run_files(directory)
@@ -34,8 +34,8 @@ def test_tiny_run_writes_model_logs_and_plots(tmp_path):
 
 
 def test_evaluate_a_saved_model(tmp_path):
-    train.main(["train", "--iterations", "1", "--policy", "nn", "--algorithm", "ppo", "--out", str(tmp_path), *TINY])
-    results = train.main(["evaluate", str(tmp_path / "ppo-nn-seed0" / "model.zip"), "--eval-episodes", "3"])
+    cli.main(["train", "--iterations", "1", "--policy", "nn", "--algorithm", "ppo", "--out", str(tmp_path), *TINY])
+    results = cli.main(["evaluate", str(tmp_path / "ppo-nn-seed0" / "model.zip"), "--eval-episodes", "3"])
     assert set(results) == {"train", "ood"}
     assert results["ood"]["episodes"] == 3 and 0.0 <= results["ood"]["success_rate"] <= 1.0
 
@@ -43,31 +43,112 @@ def test_evaluate_a_saved_model(tmp_path):
 @pytest.mark.parametrize("policy", ["rmp2", "nn"])
 def test_the_arm_trains_evaluates_and_plots(tmp_path, policy):
     arm = ["--env", "sb3_rmp2/PlanarArmReach-v0", "--iterations", "1", "--policy", policy, "--out", str(tmp_path)]
-    (summary,) = train.main(["train", *arm, *TINY])
+    (summary,) = cli.main(["train", *arm, *TINY])
     directory = tmp_path / f"npg-{policy}-seed0"
     assert {"model.zip", "evaluation.json", "learning_curve.png", "trajectories.png"} <= run_files(directory)
     assert set(summary["evaluation"]) == {"arm"} and summary["evaluation"]["arm"]["episodes"] == 4
-    model = train.load_run_model(directory / "model.zip")
+    model = training.load_run_model(directory / "model.zip")
     assert type(model.policy.action_net).__name__ == ("PlanarArmGraph" if policy == "rmp2" else "Linear")
-    results = train.main(["evaluate", str(directory / "model.zip"), "--eval-episodes", "2"])
+    results = cli.main(["evaluate", str(directory / "model.zip"), "--eval-episodes", "2"])
     assert set(results) == {"arm"} and results["arm"]["episodes"] == 2
 
 
 def test_env_kwargs_reach_the_training_env_only(tmp_path):
-    config = train.config_from_argv(["--env", train.ARM_ID, "--env-kwargs", '{"collision_penalty": 10}', "--n-envs", "2"])
-    env = train.make_env(config, seed=0)
+    config = cli.config_from_argv(["--env", training.ARM_ID, "--env-kwargs", '{"collision_penalty": 10}', "--n-envs", "2"])
+    env = training.make_env(config, seed=0)
     assert env.get_attr("config")[0].collision_penalty == 10
-    assert train.make_env(train.config_from_argv(["--n-envs", "2"]), seed=0).get_attr("config")[0].collision_check == "sampled"
+    assert (
+        training.make_env(cli.config_from_argv(["--n-envs", "2"]), seed=0).get_attr("config")[0].collision_check == "sampled"
+    )
 
 
 def test_resume_continues_from_the_checkpoint(tmp_path):
-    train.main(["train", "--iterations", "2", "--out", str(tmp_path), *TINY])
-    (summary,) = train.main(["train", "--iterations", "4", "--resume", "--out", str(tmp_path), *TINY])
+    cli.main(["train", "--iterations", "2", "--out", str(tmp_path), *TINY])
+    (summary,) = cli.main(["train", "--iterations", "4", "--resume", "--out", str(tmp_path), *TINY])
     assert summary["timesteps"] == 4 * 4 * 100
     directory = tmp_path / "npg-rmp2-seed0"
     assert {"progress.csv", "progress.1.csv"} <= run_files(directory)
     timesteps = read_progress(directory)["time/total_timesteps"]
     assert list(timesteps) == [400, 800, 1200, 1600]
+
+
+def test_a_killed_run_resumes_with_each_iteration_logged_once(tmp_path, monkeypatch):
+    from sb3_rmp2.callbacks import AtomicCheckpointCallback
+
+    saves = []
+    real_save = AtomicCheckpointCallback.save
+
+    def save_once(self):  # the process "dies" after the checkpoint at iteration 2: no later checkpoint
+        saves.append(self.model.num_timesteps)
+        return real_save(self) if len(saves) == 1 else None
+
+    monkeypatch.setattr(AtomicCheckpointCallback, "save", save_once)
+    cli.main(["train", "--iterations", "3", "--out", str(tmp_path), *TINY, "--checkpoint-every", "2"])
+    directory = tmp_path / "npg-rmp2-seed0"
+    assert list(read_progress(directory)["time/total_timesteps"]) == [400, 800, 1200]
+    monkeypatch.setattr(AtomicCheckpointCallback, "save", real_save)
+    cli.main(["train", "--iterations", "4", "--resume", "--out", str(tmp_path), *TINY])
+    assert list(read_progress(directory)["time/total_timesteps"]) == [400, 800, 1200, 1600]
+
+
+def test_a_second_run_into_the_same_directory_is_refused_unless_overwrite(tmp_path, capsys):
+    cli.main(["train", "--iterations", "1", "--out", str(tmp_path), *TINY])
+    directory = tmp_path / "npg-rmp2-seed0"
+    (directory / "progress.1.csv").write_text("time/total_timesteps\n99999\n")  # a stale segment
+    before = (directory / "model.zip").stat().st_mtime_ns
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["train", "--iterations", "1", "--out", str(tmp_path), *TINY])
+    assert exit_info.value.code == 2
+    error = capsys.readouterr().err
+    assert "already holds a run" in error and "--resume" in error and "--overwrite" in error
+    assert (directory / "model.zip").stat().st_mtime_ns == before
+    cli.main(["train", "--iterations", "1", "--overwrite", "--out", str(tmp_path), *TINY])
+    assert "progress.1.csv" not in run_files(directory)
+    assert list(read_progress(directory)["time/total_timesteps"]) == [400]
+
+
+def test_trpo_missing_is_a_clear_error_only_when_trpo_is_asked_for(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "sb3_contrib", None)  # import sb3_contrib raises ImportError
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["train", "--algorithm", "trpo", "--iterations", "1", "--out", str(tmp_path / "trpo"), *TINY])
+    assert exit_info.value.code == 2
+    error = capsys.readouterr().err
+    assert "--algorithm trpo needs sb3-contrib" in error and "pip install 'sb3_rmp2[trpo]'" in error
+    assert not (tmp_path / "trpo").exists()  # nothing written for a run that cannot start
+    (summary,) = cli.main(["train", "--iterations", "1", "--out", str(tmp_path / "npg"), *TINY])
+    assert summary["timesteps"] == 400
+
+
+def test_without_tensorboard_the_logs_are_csv_with_one_warning(tmp_path, monkeypatch):
+    from stable_baselines3.common import logger
+
+    monkeypatch.setattr(logger, "SummaryWriter", None)
+    monkeypatch.setattr(training, "_warned_about_tensorboard", False)
+    with pytest.warns(UserWarning, match="tensorboard is not installed") as warned:
+        cli.main(["train", "--iterations", "2", "--seeds", "0", "1", "--out", str(tmp_path), *TINY])
+    assert len([w for w in warned if "tensorboard" in str(w.message)]) == 1
+    for seed in (0, 1):
+        files = run_files(tmp_path / f"npg-rmp2-seed{seed}")
+        assert "progress.csv" in files and not [name for name in files if name.startswith("events.out.tfevents")]
+        assert len(read_progress(tmp_path / f"npg-rmp2-seed{seed}")["rollout/ep_rew_mean"]) == 2
+
+
+def test_config_json_stores_env_kwargs_as_an_object(tmp_path):
+    cli.main(["train", "--iterations", "1", "--env-kwargs", '{"collision_penalty": 10}', "--out", str(tmp_path), *TINY])
+    config = json.loads((tmp_path / "npg-rmp2-seed0" / "config.json").read_text())
+    assert config["env_kwargs"] == {"collision_penalty": 10}
+
+
+def test_evaluate_prints_the_summary_and_writes_json_only_when_asked(tmp_path, capsys):
+    cli.main(["train", "--iterations", "1", "--out", str(tmp_path), *TINY])
+    model = tmp_path / "npg-rmp2-seed0" / "model.zip"
+    capsys.readouterr()
+    cli.main(["evaluate", str(model), "--eval-episodes", "2"])
+    printed = capsys.readouterr().out
+    assert "in distribution: return" in printed and "out of distribution: return" in printed and "success" in printed
+    assert not list(tmp_path.rglob("*.json.tmp")) and "wrote" not in printed
+    cli.main(["evaluate", str(model), "--eval-episodes", "2", "--json", str(tmp_path / "eval.json")])
+    assert set(json.loads((tmp_path / "eval.json").read_text())) == {"train", "ood"}
 
 
 def test_ctrl_c_saves_a_checkpoint(tmp_path, monkeypatch):
@@ -77,7 +158,7 @@ def test_ctrl_c_saves_a_checkpoint(tmp_path, monkeypatch):
 
     monkeypatch.setattr(NPG, "learn", interrupted_learn)
     with pytest.raises(SystemExit) as exit_info:
-        train.main(["train", "--iterations", "3", "--out", str(tmp_path), *TINY])
+        cli.main(["train", "--iterations", "3", "--out", str(tmp_path), *TINY])
     assert exit_info.value.code == 130
     assert (tmp_path / "npg-rmp2-seed0" / "checkpoint.zip").exists()
     assert NPG.load(tmp_path / "npg-rmp2-seed0" / "checkpoint.zip").policy is not None
@@ -90,19 +171,23 @@ def test_atomic_save_replaces_without_leftovers(tmp_path):
     assert run_files(tmp_path) == {"model.zip"}
 
 
-def test_plot_command_writes_learning_curves(tmp_path):
-    train.main(["train", "--iterations", "2", "--seeds", "0", "1", "--out", str(tmp_path), *TINY])
+def test_plot_command_writes_learning_curves(tmp_path, monkeypatch):
+    cli.main(["train", "--iterations", "2", "--seeds", "0", "1", "--out", str(tmp_path), *TINY])
     out = tmp_path / "curves.png"
-    train.main(["plot", str(tmp_path), "--out", str(out)])
+    cli.main(["plot", str(tmp_path), "--out", str(out)])
     assert out.stat().st_size > 1000
+    monkeypatch.chdir(tmp_path / "npg-rmp2-seed0")  # without --out: next to the input, not in the current directory
+    assert cli.main(["plot", str(tmp_path)]) == tmp_path / "learning_curves.png"
+    assert (tmp_path / "learning_curves.png").exists() and not (tmp_path / "npg-rmp2-seed0" / "learning_curves.png").exists()
 
 
 @pytest.mark.parametrize(
     ("arguments", "message"),
     [
-        (["train", "--algorithm", "sac"], "--algorithm must be one of"),
+        (["train", "--algorithm", "sac"], "argument --algorithm: invalid choice"),
         (["train", "--iterations", "0"], "--iterations must be >= 1"),
-        (["train", "--preset", "fast"], "--preset must be"),
+        (["train", "--preset", "fast"], "argument --preset: invalid choice"),
+        (["train", "--resume", "--overwrite"], "--resume and --overwrite exclude each other"),
         (["train", "--env", "sb3_rmp2/PlanarArmReach-v0", "--compile"], "--compile is implemented for the point-reach"),
         (["train", "--env-kwargs", "{penalty: 1}"], "--env-kwargs must be a JSON object"),
         (["train", "--env-kwargs", "[1]"], "--env-kwargs must be a JSON object"),
@@ -111,20 +196,20 @@ def test_plot_command_writes_learning_curves(tmp_path):
 )
 def test_bad_command_lines_exit_with_a_message(arguments, message, capsys):
     with pytest.raises(SystemExit) as exit_info:
-        train.main(arguments)
+        cli.main(arguments)
     assert exit_info.value.code == 2
     assert message in capsys.readouterr().err
 
 
 def test_paper_preset_sets_defaults_that_explicit_options_override():
-    assert train.config_from_argv(["--preset", "paper"]).iterations == 500
-    assert train.config_from_argv(["--preset", "paper", "--iterations", "7"]).iterations == 7
-    assert train.config_from_argv([]).iterations == 30
+    assert cli.config_from_argv(["--preset", "paper"]).iterations == 500
+    assert cli.config_from_argv(["--preset", "paper", "--iterations", "7"]).iterations == 7
+    assert cli.config_from_argv([]).iterations == 30
 
 
-@pytest.mark.parametrize(("env_id", "evaluations"), [("sb3_rmp2/PointReach-v0", {"train", "ood"}), (train.ARM_ID, {"arm"})])
+@pytest.mark.parametrize(("env_id", "evaluations"), [("sb3_rmp2/PointReach-v0", {"train", "ood"}), (training.ARM_ID, {"arm"})])
 def test_experiment_runs_every_configuration(tmp_path, env_id, evaluations):
-    table = train.main(["experiment", "--env", env_id, "--iterations", "1", "--out", str(tmp_path), *TINY])
+    table = cli.main(["experiment", "--env", env_id, "--iterations", "1", "--out", str(tmp_path), *TINY])
     assert set(table) == {"npg-rmp2", "npg-nn", "ppo-rmp2", "ppo-nn"}
     assert {key.split("_")[1] for key in table["npg-rmp2"] if key.startswith("eval_")} == evaluations
     assert {"summary.json", "summary.csv", "per_seed.csv", "learning_curves.png", "trajectories.png"} <= run_files(tmp_path)

@@ -1,0 +1,174 @@
+"""The command line of sb3_rmp2: ``sb3-rmp2`` (installed) and ``python train.py`` are this CLI.
+
+    sb3-rmp2                                   # short default run: NPG + RMP2Policy, then evaluate and plot
+    sb3-rmp2 train --policy nn --seeds 0 1 2 3 --workers 2 --iterations 100
+    sb3-rmp2 train --preset paper --policy rmp2 --seeds 0 1 2 3 4 5 6 7 --workers 2
+    sb3-rmp2 train --out runs/default --resume  # continue from runs/default/*/checkpoint.zip
+    sb3-rmp2 evaluate runs/default/npg-rmp2-seed0/model.zip --eval-episodes 200
+    sb3-rmp2 plot runs/default                 # writes runs/default/learning_curves.png
+    sb3-rmp2 experiment --iterations 500 --seeds 0 1 2 3 4 5 6 7 --workers 2 --out runs/paper
+
+Every run writes, under ``<out>/<algorithm>-<policy>-seed<k>/``: ``model.zip``, ``checkpoint.zip``
+(atomic, every ``--checkpoint-every`` iterations and on Ctrl-C), ``progress*.csv`` and
+TensorBoard logs (SB3's logger), ``evaluation.json``, ``learning_curve.png`` and ``trajectories.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from pathlib import Path
+from typing import Any
+
+from sb3_rmp2.experiment import EXPERIMENT, experiment_command, experiment_configs
+from sb3_rmp2.training import (
+    PAPER_PRESET,
+    MissingExtraError,
+    RunDirectoryError,
+    TrainConfig,
+    check_can_train,
+    format_evaluation,
+    json_object,
+    load_run_model,
+    saved_run_evaluation_suite,
+    train_command,
+)
+
+__all__ = ["build_parser", "config_from_argv", "evaluate_command", "main", "plot_command"]
+
+
+def evaluate_command(
+    model_path: Path, episodes: int, seed: int, algorithm: str | None = None, json_path: Path | None = None
+) -> dict[str, Any]:
+    """Evaluate a saved model on its run's task distributions; print the summary ``train`` prints,
+    and write the results as JSON to ``json_path`` if given."""
+    from sb3_rmp2.callbacks import atomic_write_json
+
+    model = load_run_model(model_path, algorithm)
+    suite = saved_run_evaluation_suite(model_path)
+    if not suite:
+        raise ValueError(f"{model_path} was not trained on an sb3_rmp2 task: there is nothing to evaluate it on")
+    results = {variant: evaluate(model, episodes=episodes, seed=seed).summary() for variant, evaluate in suite.items()}
+    print(f"{model_path}:")
+    print(format_evaluation(results))
+    if json_path is not None:
+        atomic_write_json(results, json_path)
+        print(f"wrote {json_path}")
+    return results
+
+
+def plot_command(directories: list[Path], out: Path | None) -> Path:
+    """Learning curves of the runs in ``directories``; by default next to the first one."""
+    from sb3_rmp2.plots import plot_run_learning_curves
+
+    out = Path(directories[0]) / "learning_curves.png" if out is None else out
+    plot_run_learning_curves(directories, out)
+    print(f"wrote {out}")
+    return out
+
+
+# --- argument parsing -----------------------------------------------------------------------------
+def add_config_arguments(parser: argparse.ArgumentParser) -> None:
+    """One option per :class:`TrainConfig` field, with its choices and one default in the help."""
+    for item in dataclasses.fields(TrainConfig):
+        option = "--" + item.name.replace("_", "-")
+        default = item.default_factory() if item.default_factory is not dataclasses.MISSING else item.default
+        shown = item.metadata.get("default_text", default)
+        help_text = f"{item.metadata['help']} (default: {shown})"
+        choices = item.metadata.get("choices")
+        if item.type in ("bool", bool):
+            parser.add_argument(option, action=argparse.BooleanOptionalAction, default=default, help=help_text)
+        elif item.name == "seeds":
+            parser.add_argument(option, type=int, nargs="+", default=default, metavar="SEED", help=help_text)
+        elif item.name == "env_kwargs":
+            parser.add_argument(option, type=str, default="{}", metavar="JSON", help=help_text)
+        else:
+            kind = {"int": int, "float": float, "int | None": int, "float | None": float}.get(str(item.type), str)
+            parser.add_argument(option, type=kind, default=default, choices=choices, help=help_text)
+
+
+def config_from_arguments(arguments: argparse.Namespace, given: list[str]) -> TrainConfig:
+    """The config of parsed options; a preset fills in the options not ``given`` on the command line."""
+    values = {item.name: getattr(arguments, item.name) for item in dataclasses.fields(TrainConfig)}
+    values["env_kwargs"] = json_object(values["env_kwargs"])
+    if values["preset"] == "paper":
+        explicit = {token.split("=")[0][2:].replace("-", "_") for token in given if token.startswith("--")}
+        values.update({key: value for key, value in PAPER_PRESET.items() if key not in explicit})
+    return TrainConfig(**values)
+
+
+def config_from_argv(argv: list[str]) -> TrainConfig:
+    """The config of a ``train`` command line (without the word ``train``)."""
+    parser = argparse.ArgumentParser()
+    add_config_arguments(parser)
+    return config_from_arguments(parser.parse_args(argv), argv)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="sb3-rmp2",
+        description="Train, evaluate and plot RMP² and neural-net policies on the point-reach and planar-arm tasks.",
+        epilog="Without a command, 'train' runs with its defaults: 30 NPG iterations of RMP2Policy on sb3_rmp2/PointReach-v0.",
+    )
+    commands = parser.add_subparsers(dest="command", required=True, metavar="{train,evaluate,plot,experiment}")
+    train = commands.add_parser("train", help="train one configuration over seeds, then evaluate and plot (the default)")
+    add_config_arguments(train)
+    evaluate = commands.add_parser("evaluate", help="evaluate a saved model on its task distributions")
+    evaluate.add_argument("model", type=Path, help="a model.zip (or checkpoint.zip) that train wrote")
+    evaluate.add_argument("--eval-episodes", type=int, default=100, help="episodes per task distribution (default: 100)")
+    evaluate.add_argument("--seed", type=int, default=10_000, help="seed of the evaluation tasks (default: 10000, as train)")
+    evaluate.add_argument(
+        "--algorithm",
+        choices=("npg", "ppo", "trpo", "a2c"),
+        default=None,
+        help="the model's algorithm; only for models without a config.json beside them (default: from config.json)",
+    )
+    evaluate.add_argument("--json", type=Path, default=None, help="also write the results to this JSON file (default: none)")
+    plot = commands.add_parser("plot", help="plot learning curves from saved runs")
+    plot.add_argument("directories", type=Path, nargs="+", help="run directories, or folders of runs")
+    plot.add_argument(
+        "--out", type=Path, default=None, help="the figure's path (default: learning_curves.png in the first directory)"
+    )
+    experiment = commands.add_parser("experiment", help="the paper's comparison: RMP² vs the neural net, NPG and PPO")
+    add_config_arguments(experiment)
+    experiment.add_argument(
+        "--configs",
+        nargs="+",
+        choices=EXPERIMENT,
+        default=EXPERIMENT,
+        help=f"configurations to run (default: all {len(EXPERIMENT)})",
+    )
+    return parser
+
+
+def main(argv: list[str] | None = None) -> Any:
+    """Run the command line ``argv`` (default ``sys.argv[1:]``); return what the command returns."""
+    argv = sys.argv[1:] if argv is None else argv
+    if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help")):
+        argv = ["train", *argv]
+    parser = build_parser()
+    arguments = parser.parse_args(argv)
+    try:
+        if arguments.command == "evaluate":
+            return evaluate_command(
+                arguments.model, arguments.eval_episodes, arguments.seed, arguments.algorithm, arguments.json
+            )
+        if arguments.command == "plot":
+            return plot_command(arguments.directories, arguments.out)
+        config = config_from_arguments(arguments, argv[1:])
+        configurations = arguments.configs if arguments.command == "experiment" else [config.name]
+        for run_config in experiment_configs(config, configurations).values():
+            check_can_train(run_config)
+    except (ValueError, FileNotFoundError, MissingExtraError, RunDirectoryError) as error:
+        parser.error(str(error))
+    try:
+        if arguments.command == "experiment":
+            return experiment_command(config, arguments.configs)
+        return train_command(config)
+    except RunDirectoryError as error:  # a damaged checkpoint, found when a run loads it
+        parser.exit(2, f"{parser.prog}: error: {error}\n")
+
+
+if __name__ == "__main__":
+    main()

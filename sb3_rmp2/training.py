@@ -1,0 +1,534 @@
+"""One training run of the command line: its configuration, model, run directory and report.
+
+:class:`TrainConfig` holds every option of ``sb3-rmp2 train`` (one field each, ``--n-envs`` for
+``n_envs``); :func:`train_command` trains its seeds, each through :func:`train_run`, which writes
+``<out>/<algorithm>-<policy>-seed<k>/``. See docs/training.md for the files of a run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+import time
+import warnings
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sb3_rmp2.solver import BACKENDS
+
+__all__ = [
+    "ALGORITHMS",
+    "ARM_ID",
+    "PAPER_PRESET",
+    "PAPER_RETURNS",
+    "POINT_REACH_IDS",
+    "POLICIES",
+    "MissingExtraError",
+    "RunDirectoryError",
+    "TrainConfig",
+    "algorithm_class",
+    "check_can_train",
+    "evaluation_suite",
+    "format_evaluation",
+    "make_env",
+    "make_logger",
+    "make_model",
+    "train_command",
+    "train_run",
+]
+
+POINT_REACH_IDS = {"sb3_rmp2/PointReach-v0": "train", "sb3_rmp2/PointReachOOD-v0": "ood"}
+ARM_ID = "sb3_rmp2/PlanarArmReach-v0"
+PLOT_EXTENT = {ARM_ID: 0.8}  # half-width of trajectory plots in metres; point reach: 10
+ALGORITHMS = ("npg", "ppo", "trpo", "a2c")
+POLICIES = ("rmp2", "nn")
+PAPER_RETURNS = {"npg-rmp2": -37.90, "npg-nn": -1187.66}  # paper Sec. 4, after 500 iterations
+VARIANT_LABELS = {"train": "in distribution", "ood": "out of distribution", "arm": "arm tasks"}
+
+
+class MissingExtraError(ImportError):
+    """An optional feature was asked for whose extra is not installed."""
+
+
+class RunDirectoryError(ValueError):
+    """A run directory holds a run that the command would overwrite, or a damaged checkpoint."""
+
+
+def json_object(text: str) -> dict[str, Any]:
+    """Parse ``--env-kwargs``: a JSON object, or a ValueError that says so."""
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise ValueError(f"--env-kwargs must be a JSON object, got {text!r} ({error})") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"--env-kwargs must be a JSON object, got {text!r}")
+    return value
+
+
+@dataclass
+class TrainConfig:
+    """One training configuration; every field is a command-line option (``--n-envs`` for ``n_envs``).
+
+    ``choices`` in a field's metadata lists its allowed values; ``default_text`` replaces the
+    default shown by ``--help`` where the default depends on other options.
+    """
+
+    algorithm: str = field(default="npg", metadata={"help": "training algorithm", "choices": ALGORITHMS})
+    policy: str = field(
+        default="rmp2", metadata={"help": "rmp2 (RMP2Policy) or nn (the paper's 64-64 MLP baseline)", "choices": POLICIES}
+    )
+    env: str = field(default="sb3_rmp2/PointReach-v0", metadata={"help": "Gymnasium id to train on"})
+    env_kwargs: dict[str, Any] = field(
+        default_factory=dict,
+        metadata={"help": "JSON object of training-env arguments, e.g. '{\"collision_penalty\": 10}'", "default_text": "{}"},
+    )
+    iterations: int = field(default=30, metadata={"help": "training iterations (rollout + update)"})
+    timesteps: int | None = field(
+        default=None, metadata={"help": "budget in env steps; overrides --iterations", "default_text": "unset"}
+    )
+    n_envs: int = field(default=32, metadata={"help": "parallel environments (robots) per rollout"})
+    n_steps: int = field(default=100, metadata={"help": "steps per environment per iteration (100 = one episode)"})
+    seeds: list[int] = field(default_factory=lambda: [0], metadata={"help": "seeds, one run each"})
+    workers: int = field(default=1, metadata={"help": "parallel processes for the seeds (one torch thread each)"})
+    out: str = field(default="runs/default", metadata={"help": "output directory"})
+    eval_episodes: int = field(default=100, metadata={"help": "evaluation episodes per task distribution"})
+    checkpoint_every: int = field(default=10, metadata={"help": "iterations between atomic checkpoints"})
+    resume: bool = field(default=False, metadata={"help": "continue each run from its checkpoint.zip"})
+    overwrite: bool = field(default=False, metadata={"help": "delete an existing run in the same directory first"})
+    device: str = field(default="cpu", metadata={"help": "torch device (cpu, cuda, auto)"})
+    preset: str | None = field(
+        default=None,
+        metadata={
+            "help": "paper: the paper's 500 iterations (explicit options win)",
+            "choices": ("paper",),
+            "default_text": "none",
+        },
+    )
+    training_collision_check: str = field(
+        default="sampled",
+        metadata={
+            "help": "point reach: sampled (the paper's training mode, penalty 1000) or full (penalty 100)",
+            "choices": ("sampled", "full"),
+        },
+    )
+    step_size: float | None = field(
+        default=None, metadata={"help": "NPG step size", "default_text": "0.1 for rmp2, 0.05 for nn"}
+    )
+    log_std_init: float | None = field(
+        default=None,
+        metadata={"help": "initial log std of the acceleration", "default_text": "0 for rmp2, 1 (std e) for nn"},
+    )
+    backend: str = field(default="reverse", metadata={"help": "RMP² solver backend of RMP2Policy", "choices": tuple(BACKENDS)})
+    compile: bool = field(
+        default=False,
+        metadata={
+            "help": "torch.compile RMP2Policy's solve (forward backend; point reach): ~2.5x faster PPO, ~50 s to compile"
+        },
+    )
+    gamma: float = field(default=0.99, metadata={"help": "discount factor"})
+    gae_lambda: float = field(default=0.98, metadata={"help": "GAE lambda"})
+    progress_bar: bool = field(default=True, metadata={"help": "show a progress bar (single worker only)"})
+
+    def __post_init__(self) -> None:
+        for item in dataclasses.fields(self):
+            allowed = item.metadata.get("choices")
+            value = getattr(self, item.name)
+            if allowed is not None and value not in allowed and not (value is None and item.default is None):
+                raise ValueError(f"--{item.name.replace('_', '-')} must be one of {allowed}, got {value!r}")
+        if isinstance(self.env_kwargs, str):  # a JSON text, as the command line and config.json of old runs give it
+            self.env_kwargs = json_object(self.env_kwargs)
+        if not isinstance(self.env_kwargs, dict):
+            raise ValueError(f"--env-kwargs must be a JSON object, got {self.env_kwargs!r}")
+        if self.compile and self.env not in POINT_REACH_IDS:
+            raise ValueError(f"--compile is implemented for the point-reach graph only, not --env {self.env}")
+        for name in ("iterations", "n_envs", "n_steps", "workers", "eval_episodes", "checkpoint_every"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
+        if self.timesteps is not None and self.timesteps < 1:
+            raise ValueError(f"--timesteps must be >= 1, got {self.timesteps}")
+        if self.resume and self.overwrite:
+            raise ValueError("--resume and --overwrite exclude each other: continue a run, or replace it")
+
+    @property
+    def name(self) -> str:
+        return f"{self.algorithm}-{self.policy}"
+
+    @property
+    def total_timesteps(self) -> int:
+        return self.timesteps if self.timesteps is not None else self.iterations * self.n_envs * self.n_steps
+
+
+PAPER_PRESET = dict(iterations=500, training_collision_check="sampled")
+"""The paper's run length and training-time collision check (Appendix D.1, D.2); the step sizes and
+initial standard deviations per policy are the NPG defaults below (0.1 / 0.0 and 0.05 / e)."""
+
+
+# --- building a model ---------------------------------------------------------------------------
+def algorithm_class(name: str) -> type:
+    """The SB3 algorithm class of ``name``; sb3-contrib's TRPO only when asked for (an extra)."""
+    if name == "npg":
+        from sb3_rmp2 import NPG
+
+        return NPG
+    if name == "trpo":
+        try:
+            from sb3_contrib import TRPO
+        except ImportError:
+            raise MissingExtraError(
+                "--algorithm trpo needs sb3-contrib, which is not installed: pip install 'sb3_rmp2[trpo]'"
+            ) from None
+        import sb3_rmp2.policies
+
+        sb3_rmp2.policies.register_policy_aliases()  # TRPO was imported after sb3_rmp2: add "RMP2Policy" now
+        return TRPO
+    if name in ("ppo", "a2c"):
+        import stable_baselines3
+
+        return getattr(stable_baselines3, name.upper())
+    raise ValueError(f"--algorithm must be one of {ALGORITHMS}, got {name!r}")
+
+
+def make_env(config: TrainConfig, seed: int):
+    """The training vector env: the native batched one for our ids, SB3's make_vec_env otherwise."""
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from sb3_rmp2.vec_env import PlanarArmVecEnv, PointReachVecEnv
+
+    env_kwargs = dict(config.env_kwargs)
+    if config.env in POINT_REACH_IDS:
+        env_kwargs = {"collision_check": config.training_collision_check, **env_kwargs}
+        env = PointReachVecEnv(config.n_envs, variant=POINT_REACH_IDS[config.env], **env_kwargs)
+    elif config.env == ARM_ID:
+        env = PlanarArmVecEnv(config.n_envs, **env_kwargs)
+    else:
+        return make_vec_env(config.env, n_envs=config.n_envs, seed=seed, env_kwargs=env_kwargs)
+    env.seed(seed)
+    return VecMonitor(env)
+
+
+_warned_about_tensorboard = False
+
+
+def make_logger(directory: Path):
+    """SB3's logger writing ``progress.csv`` and TensorBoard files into ``directory``; without
+    tensorboard installed, CSV and stdout, with one warning per process."""
+    global _warned_about_tensorboard
+    from stable_baselines3.common import logger
+
+    if logger.SummaryWriter is not None:
+        return logger.configure(str(directory), ["csv", "tensorboard"])
+    if not _warned_about_tensorboard:
+        warnings.warn(
+            "tensorboard is not installed: logging to progress.csv and stdout only (pip install 'sb3_rmp2[tensorboard]')",
+            stacklevel=2,
+        )
+        _warned_about_tensorboard = True
+    return logger.configure(str(directory), ["csv", "stdout"])
+
+
+def make_model(config: TrainConfig, seed: int, env, log_directory: Path):
+    import sb3_rmp2
+    from sb3_rmp2.graphs import PlanarArmGraph
+
+    # Our envs publish their observation layout and acceleration per unit of action (50 point
+    # reach, 10 the arm); the graph reads the env's own spec, so --env-kwargs that change it work.
+    task_spec = env.get_attr("task_spec")[0] if config.env in (*POINT_REACH_IDS, ARM_ID) else None
+    action_scale = task_spec.action_scale if task_spec is not None else 1.0
+    if config.policy == "rmp2":
+        policy = "RMP2Policy"
+        graph_kwargs = dict(backend="forward", compile=True) if config.compile else dict(backend=config.backend)
+        if task_spec is not None:
+            graph_kwargs["spec"] = task_spec
+        policy_kwargs: dict[str, Any] = dict(log_std_init=0.0, graph_kwargs=graph_kwargs)
+        if config.env == ARM_ID:
+            policy_kwargs["graph_class"] = PlanarArmGraph
+    else:
+        policy = "MlpPolicy"
+        policy_kwargs = sb3_rmp2.mlp_baseline_kwargs(action_scale)
+    if config.log_std_init is not None:
+        # RMP2Policy takes the log std of the acceleration; MlpPolicy's is in units of the normalised action.
+        shift = 0.0 if config.policy == "rmp2" else float(np.log(action_scale))
+        policy_kwargs["log_std_init"] = config.log_std_init - shift
+    batch = config.n_envs * config.n_steps
+    common = dict(n_steps=config.n_steps, gamma=config.gamma, gae_lambda=config.gae_lambda, stats_window_size=config.n_envs)
+    settings: dict[str, Any] = {
+        # Value-function fit: 10 epochs of minibatches of 128 at lr 3e-3 explained the returns
+        # better early in training than SB3-like 5 x 256 at 1e-3 (docs/results.md).
+        "npg": dict(
+            batch_size=min(128, batch),
+            learning_rate=3e-3,
+            step_size=config.step_size or (0.1 if config.policy == "rmp2" else 0.05),
+            n_critic_updates=10,
+        ),
+        "ppo": dict(batch_size=min(400, batch), n_epochs=10, learning_rate=3e-4),
+        "trpo": dict(batch_size=min(256, batch), target_kl=0.01),
+        "a2c": dict(learning_rate=7e-4),
+    }[config.algorithm]
+    model = algorithm_class(config.algorithm)(
+        policy, env, seed=seed, device=config.device, policy_kwargs=policy_kwargs, verbose=0, **common, **settings
+    )
+    model.set_logger(make_logger(log_directory))
+    return model
+
+
+# --- the run directory ----------------------------------------------------------------------------
+def run_directory(config: TrainConfig, seed: int) -> Path:
+    return Path(config.out) / f"{config.name}-seed{seed}"
+
+
+def check_run_directory(config: TrainConfig, seed: int) -> None:
+    """Refuse to train into a directory that holds a run, unless ``--resume`` or ``--overwrite``."""
+    directory = run_directory(config, seed)
+    if config.resume or config.overwrite or not directory.is_dir() or not any(directory.iterdir()):
+        return
+    raise RunDirectoryError(
+        f"{directory} already holds a run: pass --resume to continue it, --overwrite to replace it, or another --out"
+    )
+
+
+def prepare_run_directory(config: TrainConfig, seed: int) -> Path | None:
+    """Make the run's directory ready; return the checkpoint to resume from, or None for a fresh run.
+
+    ``--overwrite`` deletes the directory; ``--resume`` without a checkpoint starts afresh in an
+    emptied directory, so a fresh run never reads another run's logs.
+    """
+    directory = run_directory(config, seed)
+    checkpoint = directory / "checkpoint.zip"
+    if config.resume and checkpoint.exists():
+        return checkpoint
+    check_run_directory(config, seed)
+    if directory.exists():
+        if config.resume:
+            print(f"{directory}: no checkpoint.zip to resume from, starting afresh", flush=True)
+        shutil.rmtree(directory)
+    directory.mkdir(parents=True)
+    return None
+
+
+def load_checkpoint(config: TrainConfig, checkpoint: Path, env):
+    """Load ``checkpoint.zip``; a damaged file is reported as such, with its path."""
+    import zipfile
+
+    try:
+        return algorithm_class(config.algorithm).load(checkpoint, env=env, device=config.device)
+    except (zipfile.BadZipFile, ValueError, KeyError, EOFError, RuntimeError) as error:
+        raise RunDirectoryError(
+            f"checkpoint {checkpoint} is damaged ({type(error).__name__}: {error}); pass --overwrite to start this run afresh"
+        ) from error
+
+
+def keep_logged_iterations_up_to(directory: Path, timesteps: int) -> None:
+    """Before a resume: move ``progress.csv`` to ``progress.<k>.csv`` (SB3's CSV logger overwrites
+    it) and drop, from every segment, the rows logged after the checkpoint (``time/total_timesteps
+    > timesteps``), which the resumed run logs again."""
+    import csv
+
+    segments = sorted(directory.glob("progress*.csv"))
+    for path in segments:
+        with open(path, newline="") as handle:
+            reader = csv.DictReader(handle)
+            columns, rows = reader.fieldnames or [], list(reader)
+        kept = [row for row in rows if float(row.get("time/total_timesteps") or 0) <= timesteps]
+        if len(kept) < len(rows):
+            with open(path, "w", newline="") as handle:
+                writer = csv.DictWriter(handle, columns)
+                writer.writeheader()
+                writer.writerows(kept)
+    current = directory / "progress.csv"
+    if current.exists():
+        current.rename(directory / f"progress.{len(segments)}.csv")
+
+
+# --- one run --------------------------------------------------------------------------------------
+def train_run(config: TrainConfig, seed: int) -> dict[str, Any]:
+    """Train one seed (or resume it), save, evaluate and plot; return a summary."""
+    import torch
+
+    from sb3_rmp2.callbacks import AtomicCheckpointCallback, CollisionStatsCallback, atomic_save, atomic_write_json
+
+    if config.workers > 1:
+        torch.set_num_threads(1)
+    env = make_env(config, seed)
+    checkpoint = prepare_run_directory(config, seed)
+    directory = run_directory(config, seed)
+    if checkpoint is not None:
+        model = load_checkpoint(config, checkpoint, env)
+        keep_logged_iterations_up_to(directory, model.num_timesteps)
+        model.set_logger(make_logger(directory))
+    else:
+        model = make_model(config, seed, env, directory)
+    atomic_write_json(dataclasses.asdict(config) | {"seed": seed}, directory / "config.json")
+    collisions = CollisionStatsCallback()
+    checkpoints = AtomicCheckpointCallback(directory, every=config.checkpoint_every)
+    remaining = config.total_timesteps - (0 if checkpoint is None else model.num_timesteps)
+    start = time.perf_counter()
+    try:
+        if remaining > 0:
+            model.learn(
+                remaining,
+                callback=[collisions, checkpoints],
+                reset_num_timesteps=checkpoint is None,
+                progress_bar=config.progress_bar and config.workers == 1,
+            )
+    except KeyboardInterrupt:
+        path = checkpoints.save()
+        print(f"interrupted: saved {path} at {model.num_timesteps} timesteps; continue with --resume", flush=True)
+        raise SystemExit(130) from None
+    wall = time.perf_counter() - start
+    checkpoints.save()
+    atomic_save(model, directory / "model.zip")
+    summary: dict[str, Any] = dict(
+        name=config.name,
+        seed=seed,
+        directory=str(directory),
+        timesteps=model.num_timesteps,
+        iterations=model.num_timesteps // (config.n_envs * config.n_steps),
+        wall_seconds=wall,
+        training_collided_episodes=collisions.total_collided_episodes,
+        training_episodes=collisions.total_episodes,
+        compile_seconds=getattr(model.policy.action_net, "compile_seconds", None),
+    )
+    if evaluation_suite(config.env, config.env_kwargs):
+        summary["evaluation"] = evaluate_and_plot(model, config, directory, seed)
+    atomic_write_json(summary, directory / "summary.json")
+    return summary
+
+
+def evaluation_suite(env_id: str, env_kwargs: dict[str, Any] | None = None) -> dict[str, Any]:
+    """How a model trained on ``env_id`` is evaluated: label -> ``evaluate(model, *, episodes, seed,
+    keep_trajectories)``; point reach in and out of distribution, the arm on its tasks, others not.
+    ``env_kwargs`` (the training env's arguments) apply to the evaluation envs too, so a run whose
+    arguments change the observation layout is evaluated on the layout it was trained on."""
+    from functools import partial
+
+    from sb3_rmp2.evaluation import evaluate_planar_arm, evaluate_point_reach
+
+    env_kwargs = dict(env_kwargs or {})
+    if env_id in POINT_REACH_IDS:
+        env_kwargs.pop("collision_check", None)  # evaluation always checks every sub-frame
+        return {variant: partial(evaluate_point_reach, variant=variant, **env_kwargs) for variant in ("train", "ood")}
+    if env_id == ARM_ID:
+        return {"arm": partial(evaluate_planar_arm, **env_kwargs)}
+    return {}
+
+
+def evaluate_and_plot(model, config: TrainConfig, directory: Path, seed: int) -> dict[str, Any]:
+    from sb3_rmp2.callbacks import atomic_write_json
+    from sb3_rmp2.plots import plot_run_learning_curves, plot_trajectories
+
+    results = {}
+    panels = []
+    for variant, evaluate in evaluation_suite(config.env, config.env_kwargs).items():
+        evaluation = evaluate(model, episodes=config.eval_episodes, seed=10_000, keep_trajectories=2)
+        results[variant] = evaluation.summary()
+        for index, trajectory in enumerate(evaluation.trajectories):
+            panels.append(
+                (f"{VARIANT_LABELS.get(variant, variant)}, task {index}", {f"{config.name} seed {seed}": trajectory})
+            )
+    atomic_write_json(results, directory / "evaluation.json")
+    plot_trajectories(panels, directory / "trajectories.png", PLOT_EXTENT.get(config.env, 10.0))
+    plot_run_learning_curves([directory], directory / "learning_curve.png")
+    return results
+
+
+# --- reports --------------------------------------------------------------------------------------
+def format_evaluation(results: dict[str, dict[str, Any]]) -> str:
+    """The human summary of an evaluation (``{variant: Evaluation.summary()}``), one line a distribution."""
+    lines = []
+    for variant, result in results.items():
+        lines.append(
+            f"  {VARIANT_LABELS.get(variant, variant):>19}: return {result['mean_return']:9.2f}"
+            f"  success {result['success_rate']:6.1%}  collided {result['collision_rate']:6.1%}"
+            f"  final distance {result['final_distance']:.3f} m  ({result['episodes']} episodes)"
+        )
+    return "\n".join(lines)
+
+
+EVALUATION_LEGEND = (
+    "  (deterministic policy on tasks unseen in training; return: episode sum of -distance to the goal"
+    " and collision penalties, higher is better; success: ends within the goal tolerance; collided:"
+    " episodes with any contact)"
+)
+
+
+def print_summaries(config: TrainConfig, summaries: list[dict[str, Any]]) -> None:
+    for summary in summaries:
+        print(
+            f"{summary['name']} seed {summary['seed']}: {summary['iterations']} iterations"
+            f" ({summary['timesteps']} env steps) in {summary['wall_seconds']:.0f} s"
+        )
+        if summary.get("compile_seconds") is not None:
+            print(f"  first compiled call of the RMP² solve: {summary['compile_seconds']:.1f} s")
+        if summary.get("evaluation"):
+            print(format_evaluation(summary["evaluation"]))
+        print(f"  wrote {summary['directory']}/ (model.zip, checkpoint.zip, progress.csv, evaluation.json, *.png)")
+    if any(summary.get("evaluation") for summary in summaries):
+        print(EVALUATION_LEGEND)
+    if config.preset is None and config.iterations == TrainConfig.iterations and config.timesteps is None:
+        print(
+            f"This was the short default run ({config.iterations} iterations); the paper's run is"
+            " `--preset paper` (500 iterations; paper's final training return -37.90 for npg-rmp2)."
+        )
+
+
+# --- the command --------------------------------------------------------------------------------------
+def check_can_train(config: TrainConfig) -> None:
+    """Raise before anything is written if ``config`` cannot train: its algorithm's package is
+    missing (:class:`MissingExtraError`) or a run directory holds a run (:class:`RunDirectoryError`)."""
+    algorithm_class(config.algorithm)
+    for seed in config.seeds:
+        check_run_directory(config, seed)
+
+
+def train_command(config: TrainConfig) -> list[dict[str, Any]]:
+    """Train every seed of ``config`` (in ``config.workers`` processes), print and return the summaries.
+
+    Checked before any run starts: see :func:`check_can_train`.
+    """
+    check_can_train(config)
+    if config.workers == 1 or len(config.seeds) == 1:
+        summaries = [train_run(config, seed) for seed in config.seeds]
+    else:
+        with ProcessPoolExecutor(min(config.workers, len(config.seeds))) as pool:
+            summaries = list(pool.map(train_run, [config] * len(config.seeds), config.seeds))
+    print_summaries(config, summaries)
+    return summaries
+
+
+# --- saved runs -----------------------------------------------------------------------------------
+def saved_run_config(model_path: Path) -> dict[str, Any] | None:
+    """The ``config.json`` that train.py wrote beside a saved model, or None."""
+    config_path = Path(model_path).parent / "config.json"
+    return json.loads(config_path.read_text()) if config_path.exists() else None
+
+
+def load_run_model(model_path: Path, algorithm: str | None = None):
+    """Load a saved model; the algorithm comes from the config.json train.py writes beside it."""
+    model_path = Path(model_path)
+    if not model_path.exists():
+        raise FileNotFoundError(f"no model at {model_path}")
+    if algorithm is None:
+        saved = saved_run_config(model_path)
+        if saved is None:
+            raise FileNotFoundError(
+                f"{model_path.parent / 'config.json'} not found: pass --algorithm for a model train.py did not write"
+            )
+        algorithm = saved["algorithm"]
+    if algorithm not in ALGORITHMS:
+        raise ValueError(f"--algorithm must be one of {ALGORITHMS}, got {algorithm!r}")
+    return algorithm_class(algorithm).load(model_path, device="cpu")
+
+
+def saved_run_evaluation_suite(model_path: Path) -> dict[str, Any]:
+    """The evaluation suite of a saved run: its env and env arguments from config.json (point reach if none)."""
+    saved = saved_run_config(model_path) or {}
+    env_kwargs = saved.get("env_kwargs", {})
+    return evaluation_suite(
+        saved.get("env", "sb3_rmp2/PointReach-v0"), json_object(env_kwargs) if isinstance(env_kwargs, str) else env_kwargs
+    )
