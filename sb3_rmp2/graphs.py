@@ -190,18 +190,21 @@ class RMPGraph(nn.Module):
         return action
 
     def _compiled_solve(self, observation: torch.Tensor) -> torch.Tensor:
+        # Every call may compile (the first of each grad mode, a new shape, a recompile after a
+        # guard fails), so every call is guarded: a failure warns once and runs eagerly from then on.
         if self._compiled is None:
             self._compiled = torch.compile(self.solve, dynamic=True)
-            start = time.perf_counter()
-            try:
-                action = self._compiled(observation)
-            except Exception as error:  # torch.compile can fail for want of a compiler toolchain
-                warnings.warn(f"torch.compile failed ({type(error).__name__}: {error}); running eagerly", stacklevel=3)
-                self.compile = False
-                return self.solve(observation)
+        start = time.perf_counter()
+        try:
+            action = self._compiled(observation)
+        except Exception as error:  # torch.compile can fail for want of a compiler toolchain, or on a new graph
+            warnings.warn(f"torch.compile failed ({type(error).__name__}: {error}); running eagerly", stacklevel=3)
+            self.compile = False
+            self._compiled = None
+            return self.solve(observation)
+        if self.compile_seconds is None:
             self.compile_seconds = time.perf_counter() - start
-            return action
-        return self._compiled(observation)
+        return action
 
 
 class PointReachGraph(RMPGraph):

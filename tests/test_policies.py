@@ -200,6 +200,35 @@ def test_compile_failure_falls_back_to_eager_with_a_warning(monkeypatch):
     assert graph.compile is False and graph(obs).shape == (3, 2)
 
 
+@pytest.mark.parametrize("failing_call", [2, 3])
+def test_a_compile_failure_on_a_later_call_warns_and_falls_back(monkeypatch, failing_call):
+    calls = []
+
+    def compile_that_fails_later(function, **kwargs):
+        def compiled(*args):  # the first call "compiles" fine; a later one (another grad mode, shape) fails
+            calls.append(len(args))
+            if len(calls) == failing_call:
+                raise RuntimeError("donated buffers")
+            return function(*args)
+
+        return compiled
+
+    monkeypatch.setattr(torch, "compile", compile_that_fails_later)
+    torch.manual_seed(0)
+    graph = PointReachGraph(backend="forward", compile=True)
+    obs = torch.as_tensor(observations(4))
+    with torch.no_grad():
+        graph(obs)
+    for call in range(2, 4):
+        if call == failing_call:
+            with pytest.warns(UserWarning, match="torch.compile failed.*donated buffers"):
+                action = graph(obs[: call])
+        else:
+            action = graph(obs[: call])
+        torch.testing.assert_close(action, graph.solve(obs[: call]))
+    assert graph.compile is False and len(calls) == failing_call
+
+
 @pytest.mark.slow
 def test_compiled_graph_equals_eager_and_reports_compile_time():
     torch.manual_seed(0)
