@@ -2,15 +2,23 @@
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Sequence
 
 import torch
 from torch.func import jvp, vmap
 
 from sb3_rmp2.backends.assemble import pullback_explicit
+from sb3_rmp2.backends.composite_norms import CompositeNorms
 from sb3_rmp2.contract import LeafRMP, TaskMap, check_task_map_outputs, evaluate_leaves
 
 __all__ = ["forward_root_rmp"]
+
+
+def composite_norms() -> contextlib.AbstractContextManager:
+    """:class:`CompositeNorms` in eager mode; under ``torch.compile`` (which decomposes norms into
+    elementary ops itself) nothing, so the compiled graph is traced as written."""
+    return contextlib.nullcontext() if torch.compiler.is_compiling() else CompositeNorms()
 
 
 def forward_root_rmp(
@@ -21,7 +29,9 @@ def forward_root_rmp(
     Leaf velocities and curvatures come from a jvp of a jvp (``Jdot qd = d(J qd)/dq qd``), the
     Jacobians from ``d`` jvps along the basis vectors, vectorised with ``vmap``. No backward pass
     is taken, which is what ``torch.compile`` needs; the results remain differentiable by ordinary
-    autograd with respect to parameters.
+    autograd with respect to parameters. Norms in the task map are evaluated by
+    :class:`~sb3_rmp2.backends.composite_norms.CompositeNorms` (torch's fused norm kernels fail
+    under this nesting when parameters need gradients).
     """
     batch, dim = q.shape
     n_leaves = len(leaf_rmps)
@@ -30,7 +40,8 @@ def forward_root_rmp(
     q, qd = q.clone(), qd.clone()
 
     def leaves(configuration: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        return tuple(check_task_map_outputs(task_map(configuration), configuration, n_leaves))
+        with composite_norms():
+            return tuple(check_task_map_outputs(task_map(configuration), configuration, n_leaves))
 
     def leaves_and_velocities(configuration: torch.Tensor):
         return jvp(leaves, (configuration,), (qd,))
