@@ -135,10 +135,26 @@ class RMPGraph(nn.Module):
     takes seconds (``compile_seconds`` records the first); if compiling fails, the graph warns
     once and runs eagerly from then on.
 
+    **Precision.** With ``solve_in_float64=True`` (the default) the task map, the leaf RMPs'
+    outputs, the pullback and the resolve run in float64 whatever the policy's dtype, and the
+    action is returned in the observation's dtype; learned RMPs keep their own (float32) weights
+    and run their networks in that dtype. Why: next to an obstacle the barrier metric reaches
+    ``max_metric`` (1e10) while the goal and damping metrics are ~0.1–10, so in float32 the round-off
+    of the pulled-back barrier (~1e10 × 6e-8) swamps every tangential term: float32 and float64
+    actions disagreed in half of such states, and a robot within ~1e-5 of an obstacle's centre
+    made the float32 solve singular (``python -m sb3_rmp2.bench.adversarial``, docs/policies.md).
+    Observations larger than :attr:`max_observation` in magnitude are refused with a ValueError.
+
     :param backend: solver backend, see :data:`sb3_rmp2.BACKENDS`.
     :param max_action: clamp of the action, in action units; ``None``: no clamp.
     :param compile: compile the solve (requires ``backend="forward"``).
+    :param solve_in_float64: solve in float64 (see Precision); ``False``: in the observation's dtype.
     """
+
+    max_observation: float = 1e6
+    """Largest observation magnitude accepted: far beyond any workspace in metres or speed in m/s
+    (the envs produce at most 50), and small enough that every intermediate of the graph (``z^4``,
+    the learned RMP's float32 layers) stays finite."""
 
     def __init__(
         self,
@@ -148,8 +164,10 @@ class RMPGraph(nn.Module):
         backend: str = "reverse",
         max_action: float | None = 2.0,
         compile: bool = False,
+        solve_in_float64: bool = True,
     ) -> None:
         super().__init__()
+        self.solve_in_float64 = solve_in_float64
         if compile and backend != "forward":
             raise ValueError(f"compile=True needs backend='forward' (reverse mode cannot be compiled), got {backend!r}")
         self.compile = compile
@@ -174,20 +192,28 @@ class RMPGraph(nn.Module):
     def forward(self, observation: torch.Tensor) -> torch.Tensor:
         if observation.dim() != 2 or observation.shape[1] != self.observation_size:
             raise ValueError(f"observation must have shape (B, {self.observation_size}), got {tuple(observation.shape)}")
-        if not torch.isfinite(observation).all():
-            rows = (~torch.isfinite(observation)).any(dim=1).nonzero().flatten().tolist()
-            raise ValueError(f"observation must be finite; rows {rows[:10]} hold NaN or inf")
+        too_large = ~(observation.abs() <= self.max_observation)  # NaN compares False: caught here too
+        if too_large.any():
+            rows = too_large.any(dim=1).nonzero().flatten().tolist()
+            if not torch.isfinite(observation).all():
+                raise ValueError(f"observation must be finite; rows {rows[:10]} hold NaN or inf")
+            raise ValueError(
+                f"observation magnitudes must be <= max_observation={self.max_observation:g}; rows {rows[:10]} exceed it"
+            )
         if self.compile:
             return self._compiled_solve(observation)
         return self.solve(observation)
 
     def solve(self, observation: torch.Tensor) -> torch.Tensor:
-        """The action of checked observations, ``(B, n_obs) -> (B, d)``."""
+        """The action of checked observations, ``(B, n_obs) -> (B, d)``, in the observation's dtype."""
+        dtype = observation.dtype
+        if self.solve_in_float64:
+            observation = observation.to(torch.float64)
         q, qd, task_map, leaf_rmps = self.build(observation)
         action = rmp2(task_map, leaf_rmps, q, qd, backend=self.backend) / self.action_scale
         if self.max_action is not None:
             action = action.clamp(-self.max_action, self.max_action)
-        return action
+        return action.to(dtype)
 
     def _compiled_solve(self, observation: torch.Tensor) -> torch.Tensor:
         # Every call may compile (the first of each grad mode, a new shape, a recompile after a
@@ -224,6 +250,7 @@ class PointReachGraph(RMPGraph):
     :param max_action: clamp of the action, see :class:`RMPGraph`.
     :param compile: compile the solve, see :class:`RMPGraph`.
     :param barrier_layout: one leaf for all obstacles or one each, see :func:`point_robot_graph`.
+    :param solve_in_float64: see :class:`RMPGraph`.
     """
 
     def __init__(
@@ -237,8 +264,9 @@ class PointReachGraph(RMPGraph):
         max_action: float | None = 2.0,
         compile: bool = False,
         barrier_layout: str = "joint",
+        solve_in_float64: bool = True,
     ) -> None:
-        super().__init__(spec.size, spec.dim, spec.action_scale, backend, max_action, compile)
+        super().__init__(spec.size, spec.dim, spec.action_scale, backend, max_action, compile, solve_in_float64)
         if barrier_layout not in BARRIER_LAYOUTS:
             raise ValueError(f"barrier_layout must be one of {BARRIER_LAYOUTS}, got {barrier_layout!r}")
         self.barrier_layout = barrier_layout
@@ -336,6 +364,7 @@ class PlanarArmGraph(RMPGraph):
     :param velocity_cap: include the :class:`VelocityCap` leaf.
     :param velocity_cap_kwargs: its arguments (``max_speed`` defaults to the spec's ``max_joint_speed``).
     :param backend: solver backend. :param max_action: see :class:`RMPGraph`.
+    :param solve_in_float64: see :class:`RMPGraph`.
     """
 
     def __init__(
@@ -351,9 +380,10 @@ class PlanarArmGraph(RMPGraph):
         velocity_cap_kwargs: dict | None = None,
         backend: str = "reverse",
         max_action: float | None = 2.0,
+        solve_in_float64: bool = True,
     ) -> None:
         spec = PlanarArmSpec() if spec is None else spec
-        super().__init__(spec.size, spec.n_links, spec.action_scale, backend, max_action)
+        super().__init__(spec.size, spec.n_links, spec.action_scale, backend, max_action, solve_in_float64=solve_in_float64)
         self.spec = spec
         self.goal_rmp, self.barrier, self.damping = make_leaf_rmps(
             goal_rmp, goal_rmp_kwargs, barrier_kwargs, damping_kwargs, goal_dim=2

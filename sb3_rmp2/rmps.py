@@ -254,9 +254,12 @@ class LearnedGoalRMP(nn.Module):
                 f"LearnedGoalRMP expects x, xd of width {self.dim} and goal of width {self.context_dim}, "
                 f"got inputs of total width {features.shape[1]}"
             )
-        factor = torch.tanh(self.metric_net(features)).view(-1, self.dim, self.dim)
+        # The networks run in their weights' dtype (float32 under SB3) even when the solver works
+        # in float64 (RMPGraph.solve_in_float64); M and f come back in the inputs' dtype.
+        features = features.to(self.metric_net[0].weight.dtype)
+        factor = torch.tanh(self.metric_net(features)).view(-1, self.dim, self.dim).to(x.dtype)
         metric = factor @ factor.transpose(1, 2)
-        acceleration = self.acceleration_net(features)
+        acceleration = self.acceleration_net(features).to(x.dtype)
         if self.max_acceleration is not None:
             acceleration = self.max_acceleration * torch.tanh(acceleration / self.max_acceleration)
         return metric, torch.einsum("bmn,bn->bm", metric, acceleration)

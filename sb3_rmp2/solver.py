@@ -70,6 +70,13 @@ def resolve(metric: torch.Tensor, force: torch.Tensor, *, damping: float = DEFAU
     unlike ``torch.linalg.pinv`` it stays finite and differentiable when ``M`` is singular or has
     repeated eigenvalues (the backward of an eigendecomposition divides by eigenvalue gaps).
 
+    A sample whose damped metric is singular to working precision (a barrier metric of 1e10 next
+    to damping of 0.1 is, in float32: its round-off alone is ~1e3) would make the whole batch's
+    solve raise; such a sample is solved with the damping raised by ``d * eps * max_i M_ii``
+    (``eps`` the dtype's machine epsilon), the size of that round-off, and every other sample is
+    left exactly as it was. Finding those samples costs one more ``d x d`` factorisation, without
+    gradients.
+
     :param metric: ``M (B, d, d)``, symmetric positive semi-definite.
     :param force: ``f (B, d)``.
     :param damping: absolute Tikhonov damping, ``>= 0``.
@@ -77,8 +84,15 @@ def resolve(metric: torch.Tensor, force: torch.Tensor, *, damping: float = DEFAU
     """
     if damping < 0:
         raise ValueError(f"damping must be >= 0, got {damping}")
-    eye = torch.eye(metric.shape[-1], dtype=metric.dtype, device=metric.device)
-    return torch.linalg.solve(metric + damping * eye, force.unsqueeze(-1)).squeeze(-1)
+    dim = metric.shape[-1]
+    eye = torch.eye(dim, dtype=metric.dtype, device=metric.device)
+    rhs = force.unsqueeze(-1)
+    with torch.no_grad():
+        trial, info = torch.linalg.solve_ex(metric + damping * eye, rhs)
+        failed = (info != 0) | ~torch.isfinite(trial).all(dim=(-2, -1))  # (B,)
+        scale = metric.diagonal(dim1=-2, dim2=-1).amax(dim=-1).clamp(min=0.0)
+        regulariser = damping + torch.where(failed, dim * torch.finfo(metric.dtype).eps * scale, 0.0)
+    return torch.linalg.solve(metric + regulariser[:, None, None] * eye, rhs).squeeze(-1)
 
 
 def rmp2(

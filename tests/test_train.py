@@ -126,7 +126,8 @@ def test_without_tensorboard_the_logs_are_csv_with_one_warning(tmp_path, monkeyp
     monkeypatch.setattr(training, "_warned_about_tensorboard", False)
     with pytest.warns(UserWarning, match="tensorboard is not installed") as warned:
         cli.main(["train", "--iterations", "2", "--seeds", "0", "1", "--out", str(tmp_path), *TINY])
-    assert len([w for w in warned if "tensorboard" in str(w.message)]) == 1
+    about_tensorboard = [str(w.message) for w in warned if "tensorboard is not installed" in str(w.message)]
+    assert len(about_tensorboard) == 1, [str(w.message) for w in warned]
     for seed in (0, 1):
         files = run_files(tmp_path / f"npg-rmp2-seed{seed}")
         assert "progress.csv" in files and not [name for name in files if name.startswith("events.out.tfevents")]
