@@ -20,7 +20,7 @@ from envs.planar_arm_core import (
 )
 from envs.rendering import render_arm
 from envs.spec import PlanarArmSpec
-from envs.task_batch import check_actions
+from envs.task_batch import check_actions, refuse_horizon
 
 __all__ = [
     "PlanarArmConfig",
@@ -93,6 +93,7 @@ class PlanarArmEnv(gym.Env):
         unknown = set(overrides) - set(PlanarArmConfig.__dataclass_fields__)
         if unknown:
             raise TypeError(f"unknown PlanarArmEnv arguments {sorted(unknown)}; see PlanarArmConfig")
+        refuse_horizon(overrides)
         self.config = replace(PlanarArmConfig(), **overrides)
         self.task_spec = self.config.task_spec
         self.observation_space = observation_space(self.config)

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from envs import task_batch
+from envs.checks import at_least, check_fields, integer, number, pair
 from envs.spec import PLACEHOLDER_RADIUS, PlanarArmSpec
 from envs.task_batch import TaskRows, Transition
 
@@ -62,23 +63,25 @@ class PlanarArmConfig:
     """Reached: end effector within this distance of the goal."""
 
     def __post_init__(self) -> None:
-        low, high = self.radius_range
-        valid = (
-            self.n_links >= 1
-            and self.link_length > 0
-            and self.dt > 0
-            and self.substeps >= 1
-            and self.horizon >= 1
-            and self.max_obstacles >= 0
-            and 0 < low <= high
-            and self.goal_radius > 0
-            and self.max_joint_speed > 0
-            and self.max_joint_acceleration > 0
-            and self.clearance >= 0
-            and self.max_redraws >= 1
+        check_fields(
+            self,
+            {
+                "n_links": integer(1, 64),
+                "link_length": number(0.0, 1e3, low_open=True),
+                "dt": at_least(0.0, open=True),
+                "substeps": integer(1),
+                "horizon": integer(1),
+                "max_obstacles": integer(0),
+                "radius_range": pair(0.0, low_open=True),
+                "goal_radius": at_least(0.0, open=True),
+                "max_joint_speed": number(0.0, 1e6, low_open=True),
+                "max_joint_acceleration": at_least(0.0, open=True),
+                "clearance": at_least(0.0),
+                "max_redraws": integer(1),
+                "collision_penalty": at_least(0.0),
+                "goal_tolerance": at_least(0.0, open=True),
+            },
         )
-        if not valid:
-            raise ValueError(f"invalid PlanarArmConfig (see the field docs for the allowed ranges): {self}")
 
     @property
     def reach(self) -> float:
@@ -170,12 +173,15 @@ def sample_task(rng: np.random.Generator, config: PlanarArmConfig) -> ArmTasks:
 def apply_reset_options(tasks: ArmTasks, options: dict, config: PlanarArmConfig) -> None:
     """Fix parts of arm 0's task: ``q``, ``qd`` (n,), ``goal`` (2,), ``obstacles`` (k, 3) rows of centre x, y, radius.
 
-    Angles are wrapped to ``[-pi, pi)`` and speeds clipped to the limit, as the dynamics keep them.
+    Any finite angle is a configuration: angles are wrapped to ``[-pi, pi)``, as the dynamics keep
+    them. Speeds beyond the limit, goals and centres beyond the reach and radii beyond the largest
+    drawn one lie outside the observation box and are refused.
     """
     widths = {"q": config.n_links, "qd": config.n_links, "goal": 2}
-    task_batch.apply_reset_options(tasks, options, widths, config.max_obstacles)
+    reach, speed = (-config.reach, config.reach), (-config.max_joint_speed, config.max_joint_speed)
+    bounds = {"q": (-np.inf, np.inf), "qd": speed, "goal": reach, "center": reach, "radius": (0.0, config.radius_range[1])}
+    task_batch.apply_reset_options(tasks, options, widths, config.max_obstacles, bounds)
     tasks.q[0] = wrap_angles(tasks.q[0])
-    tasks.qd[0] = np.clip(tasks.qd[0], -config.max_joint_speed, config.max_joint_speed)
 
 
 def observe(tasks: ArmTasks) -> np.ndarray:

@@ -18,7 +18,7 @@ from envs.point_reach_core import (
     step_tasks,
 )
 from envs.rendering import render_scene
-from envs.task_batch import check_actions
+from envs.task_batch import check_actions, refuse_horizon
 
 __all__ = ["PointReachEnv", "action_space", "observation_space"]
 
@@ -101,6 +101,7 @@ class PointReachEnv(gym.Env):
         unknown = set(overrides) - set(PointReachConfig.__dataclass_fields__)
         if unknown:
             raise TypeError(f"unknown PointReachEnv arguments {sorted(unknown)}; see PointReachConfig")
+        refuse_horizon(overrides)
         self.config = replace(VARIANTS[variant], **overrides)
         self.task_spec = self.config.task_spec
         self.observation_space = observation_space(self.config)

@@ -11,6 +11,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from envs import task_batch
+from envs.checks import at_least, boolean, check_fields, integer, number, one_of, pair
 from envs.spec import PLACEHOLDER_RADIUS, PointReachSpec
 from envs.task_batch import TaskRows, Transition
 
@@ -27,6 +28,15 @@ __all__ = [
     "sample_task",
     "step_tasks",
 ]
+
+
+REQUIRED_REDRAW_FACTOR = 100
+"""Whole tasks drawn before a reset gives up placing the ``min_obstacles`` obstacles (the
+out-of-distribution variant's obstacle in the way finds no place in 100 draws in ~2 of 1000 tasks)."""
+
+MAX_MAGNITUDE = 1e6
+"""Largest arena and speed limit: the observation box stays within what the RMP² policy accepts
+(``RMPGraph.max_observation``)."""
 
 
 @dataclass(frozen=True)
@@ -59,7 +69,8 @@ class PointReachConfig:
     clearance: float = 0.3
     """Start and goal keep at least this distance from every obstacle (this project's rule, so
     every task is solvable): an obstacle that violates it is redrawn, up to ``max_redraws`` times,
-    then dropped (its slot becomes a placeholder)."""
+    then dropped (its slot becomes a placeholder); if one of the first ``min_obstacles`` would be
+    dropped, the whole task is drawn again (see :func:`sample_task`)."""
     max_redraws: int = 100
     """Redraws of one obstacle before it is dropped."""
     collision_check: str = "full"
@@ -80,21 +91,33 @@ class PointReachConfig:
     """Each velocity coordinate is clipped to [-max_speed, max_speed]."""
 
     def __post_init__(self) -> None:
-        checks = {
-            "dt": self.dt > 0,
-            "substeps": self.substeps >= 1,
-            "horizon": self.horizon >= 1,
-            "max_obstacles": self.max_obstacles >= 0,
-            "min_obstacles": 0 <= self.min_obstacles <= self.max_obstacles,
-            "goal_range": 0 <= self.goal_range[0] <= self.goal_range[1],
-            "radius_range": 0 < self.radius_range[0] <= self.radius_range[1],
-            "collision_check": self.collision_check in ("full", "sampled"),
-            "max_acceleration": self.max_acceleration > 0,
-            "arena": self.arena > max(self.goal_range[1], self.obstacle_range),
-        }
-        for name, ok in checks.items():
-            if not ok:
-                raise ValueError(f"PointReachConfig.{name} is invalid: {getattr(self, name)!r}")
+        check_fields(
+            self,
+            {
+                "dt": at_least(0.0, open=True),
+                "substeps": integer(1),
+                "horizon": integer(1),
+                "max_obstacles": integer(0),
+                "min_obstacles": integer(0, self.max_obstacles if isinstance(self.max_obstacles, int) else 0),
+                "start_position_range": at_least(0.0),
+                "start_velocity_range": at_least(0.0),
+                "goal_range": pair(0.0),
+                "obstacle_range": at_least(0.0),
+                "radius_range": pair(0.0, low_open=True),
+                "obstacle_in_the_way": boolean(),
+                "clearance": at_least(0.0),
+                "max_redraws": integer(1),
+                "collision_check": one_of("full", "sampled"),
+                "collision_penalty": (lambda v: v is None or at_least(0.0)[0](v), "None or a finite number >= 0"),
+                "terminate_on_collision": boolean(),
+                "goal_tolerance": at_least(0.0, open=True),
+                "max_acceleration": at_least(0.0, open=True),
+                "max_speed": number(0.0, MAX_MAGNITUDE, low_open=True),
+            },
+        )
+        # The arena holds every drawn position, and bounds the observation box with max_speed.
+        inner = max(self.goal_range[1], self.obstacle_range, self.start_position_range, self.radius_range[1])
+        check_fields(self, {"arena": number(inner, MAX_MAGNITUDE, low_open=True)})
 
     @property
     def penalty(self) -> float:
@@ -162,7 +185,23 @@ def _sample_goal(rng: np.random.Generator, config: PointReachConfig) -> np.ndarr
 
 
 def sample_task(rng: np.random.Generator, config: PointReachConfig) -> Tasks:
-    """One robot's initial state and task, all randomness from ``rng``."""
+    """One robot's initial state and task, all randomness from ``rng``.
+
+    A task whose first ``min_obstacles`` obstacles cannot all be placed is drawn again, start and
+    goal included (up to ``REQUIRED_REDRAW_FACTOR`` times, then a ValueError).
+    """
+    for _ in range(REQUIRED_REDRAW_FACTOR):
+        tasks = _draw_task(rng, config)
+        if tasks is not None:
+            return tasks
+    raise ValueError(
+        f"could not place min_obstacles={config.min_obstacles} obstacles clear of the start and goal by "
+        f"clearance={config.clearance} in {REQUIRED_REDRAW_FACTOR} tasks: lower clearance, radius_range or min_obstacles"
+    )
+
+
+def _draw_task(rng: np.random.Generator, config: PointReachConfig) -> Tasks | None:
+    """A task, or None if a required obstacle (slot < ``min_obstacles``) found no place in ``max_redraws`` draws."""
     tasks = Tasks.empty(1, config.max_obstacles)
     tasks.position[0] = rng.uniform(-config.start_position_range, config.start_position_range, size=2)
     tasks.velocity[0] = rng.uniform(-config.start_velocity_range, config.start_velocity_range, size=2)
@@ -181,12 +220,17 @@ def sample_task(rng: np.random.Generator, config: PointReachConfig) -> Tasks:
                 tasks.centers[0, slot] = center
                 tasks.radii[0, slot] = radius
                 break
+        else:
+            if slot < config.min_obstacles:
+                return None
     return tasks
 
 
 def apply_reset_options(tasks: Tasks, options: dict, config: PointReachConfig) -> None:
     """Fix parts of robot 0's task: ``position``, ``velocity``, ``goal`` (2,), ``obstacles`` (k, 3)."""
-    task_batch.apply_reset_options(tasks, options, {"position": 2, "velocity": 2, "goal": 2}, config.max_obstacles)
+    arena, speed = (-config.arena, config.arena), (-config.max_speed, config.max_speed)
+    bounds = {"position": arena, "velocity": speed, "goal": arena, "center": arena, "radius": (0.0, config.arena)}
+    task_batch.apply_reset_options(tasks, options, {"position": 2, "velocity": 2, "goal": 2}, config.max_obstacles, bounds)
 
 
 def observe(tasks: Tasks) -> np.ndarray:

@@ -14,7 +14,7 @@ import numpy as np
 
 from envs.spec import PLACEHOLDER_RADIUS
 
-__all__ = ["TaskRows", "Transition", "apply_reset_options", "check_actions", "observe"]
+__all__ = ["TaskRows", "Transition", "apply_reset_options", "check_actions", "observe", "refuse_horizon"]
 
 
 class TaskRows:
@@ -48,29 +48,53 @@ class Transition:
         }
 
 
+def refuse_horizon(overrides: dict[str, Any]) -> None:
+    """A single (Gymnasium) env does not truncate itself: ``gym.make``'s TimeLimit does, after the
+    registered ``max_episode_steps``. So ``horizon`` would be ignored there, and is refused."""
+    if "horizon" in overrides:
+        raise ValueError(
+            f"horizon={overrides['horizon']!r} is not an argument of the Gymnasium env (episodes end at gym.make's "
+            f"max_episode_steps): use gym.make(env_id, max_episode_steps={overrides['horizon']!r})"
+        )
+
+
 def check_actions(action: object, n: int | None, width: int = 2) -> np.ndarray:
-    """Validate actions: ``(width,)`` for a single env (``n=None``) or ``(n, width)``, all finite.
+    """Validate actions: real numbers (ints or floats, not bools, complex, strings or objects) of
+    shape ``(width,)`` for a single env (``n=None``) or ``(n, width)``, all finite.
 
     :return: ``(N, width)`` float64.
     """
     expected = (width,) if n is None else (n, width)
-    try:
-        array = np.asarray(action, dtype=np.float64)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"action must be numbers of shape {expected}, got {action!r}") from error
+    array = np.asarray(action)
+    if array.dtype == np.bool_ or not (np.issubdtype(array.dtype, np.integer) or np.issubdtype(array.dtype, np.floating)):
+        raise ValueError(f"action must be real numbers (an int or float array) of shape {expected}, got {action!r}")
     if array.shape != expected:
         raise ValueError(f"action must have shape {expected}, got {array.shape}")
+    array = array.astype(np.float64)
     if not np.isfinite(array).all():
         raise ValueError(f"action must be finite, got {array.tolist()}")
     return array.reshape(-1, width)
 
 
-def apply_reset_options(tasks, options: dict, widths: dict[str, int], max_obstacles: int) -> None:
-    """Fix parts of robot 0's task from ``reset(options=...)``.
+def _option_numbers(name: str, value: object, shape: str) -> np.ndarray:
+    array = np.asarray(value)
+    if array.dtype == np.bool_ or not (np.issubdtype(array.dtype, np.integer) or np.issubdtype(array.dtype, np.floating)):
+        raise ValueError(f"reset option {name!r} must be {shape} real numbers, got {value!r}")
+    return array.astype(np.float64)
+
+
+def apply_reset_options(
+    tasks, options: dict, widths: dict[str, int], max_obstacles: int, bounds: dict[str, tuple[float, float]]
+) -> None:
+    """Fix parts of robot 0's task from ``reset(options=...)``, refusing values outside the
+    observation box.
 
     :param tasks: a task batch; each name of ``widths`` is one of its ``(N, width)`` fields.
     :param options: ``{name: width numbers}`` for names in ``widths``, and ``obstacles``: at most
-        ``max_obstacles`` rows of (centre x, centre y, radius), replacing every slot.
+        ``max_obstacles`` rows of (centre x, centre y, radius), replacing every slot; ``[]`` or an
+        empty ``(0, 3)`` array: no obstacles.
+    :param bounds: ``(low, high)`` of each name of ``widths``, of ``"center"`` (each coordinate)
+        and of ``"radius"`` (whose low bound is exclusive: a radius must be positive).
     """
     if not isinstance(options, dict):
         raise TypeError(f"options must be a dict, got {type(options).__name__}")
@@ -78,20 +102,42 @@ def apply_reset_options(tasks, options: dict, widths: dict[str, int], max_obstac
     unknown = set(options) - set(allowed)
     if unknown:
         raise ValueError(f"unknown reset options {sorted(unknown)}; expected some of {allowed}")
+    values = {}
     for name, width in widths.items():
         if name in options:
-            value = np.asarray(options[name], dtype=np.float64)
-            if value.shape != (width,) or not np.isfinite(value).all():
-                raise ValueError(f"reset option {name!r} must be {width} finite numbers, got {options[name]!r}")
-            getattr(tasks, name)[0] = value
+            value = _option_numbers(name, options[name], f"{width}")
+            low, high = bounds[name]
+            if value.shape != (width,) or not np.isfinite(value).all() or (value < low).any() or (value > high).any():
+                raise ValueError(
+                    f"reset option {name!r} must be {width} finite numbers in [{low:g}, {high:g}] (the observation box), "
+                    f"got {options[name]!r}"
+                )
+            values[name] = value
     if "obstacles" in options:
-        obstacles = np.asarray(options["obstacles"], dtype=np.float64)
-        valid = obstacles.ndim == 2 and obstacles.shape[1] == 3 and len(obstacles) <= max_obstacles
-        if not valid or not np.isfinite(obstacles).all():
+        obstacles = _option_numbers("obstacles", options["obstacles"], f"(k <= {max_obstacles}, 3)")
+        if obstacles.size == 0:
+            obstacles = obstacles.reshape(0, 3)
+        (center_low, center_high), (radius_low, radius_high) = bounds["center"], bounds["radius"]
+        valid = (
+            obstacles.ndim == 2
+            and obstacles.shape[1] == 3
+            and len(obstacles) <= max_obstacles
+            and np.isfinite(obstacles).all()
+            and ((obstacles[:, :2] >= center_low) & (obstacles[:, :2] <= center_high)).all()
+            and ((obstacles[:, 2] > radius_low) & (obstacles[:, 2] <= radius_high)).all()
+        )
+        if not valid:
             raise ValueError(
-                f"reset option 'obstacles' must be at most {max_obstacles} finite rows "
-                f"(centre x, centre y, radius), got {options['obstacles']!r}"
+                f"reset option 'obstacles' must be at most {max_obstacles} finite rows (centre x, centre y, radius) "
+                f"with centres in [{center_low:g}, {center_high:g}] and radii in ({radius_low:g}, {radius_high:g}], "
+                f"got {options['obstacles']!r}"
             )
+        values["obstacles"] = obstacles
+    for name in widths:  # nothing is changed before every option has been checked
+        if name in values:
+            getattr(tasks, name)[0] = values[name]
+    if "obstacles" in values:
+        obstacles = values["obstacles"]
         tasks.centers[0] = 0.0
         tasks.radii[0] = PLACEHOLDER_RADIUS
         tasks.centers[0, : len(obstacles)] = obstacles[:, :2]

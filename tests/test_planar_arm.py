@@ -105,12 +105,15 @@ def test_collision_between_frames_is_caught():
 
 def test_reset_options_fix_the_task_and_bad_ones_raise():
     env = PlanarArmEnv()
-    observation, _ = env.reset(seed=0, options=dict(q=[4.0, 0.0, -4.0], qd=[2.0, 0.0, 0.5], goal=[0.1, 0.2]))
+    observation, _ = env.reset(seed=0, options=dict(q=[4.0, 0.0, -4.0], qd=[1.0, 0.0, 0.5], goal=[0.1, 0.2]))
     spec = env.task_spec
     np.testing.assert_allclose(observation[spec.joint_angles], [4.0 - 2 * np.pi, 0.0, 2 * np.pi - 4.0], rtol=1e-6)
-    np.testing.assert_allclose(observation[spec.joint_velocities], [1.0, 0.0, 0.5])  # clipped to the limit
+    np.testing.assert_allclose(observation[spec.joint_velocities], [1.0, 0.0, 0.5])
     np.testing.assert_allclose(observation[spec.goal], [0.1, 0.2], rtol=1e-6)
     bad = [
+        ({"qd": [2.0, 0.0, 0.5]}, r"'qd' must be 3 finite numbers in \[-1, 1\] \(the observation box\)"),
+        ({"goal": [0.9, 0.0]}, r"'goal' must be 2 finite numbers in \[-0.75, 0.75\]"),
+        ({"obstacles": [[0.3, 0.3, 0.2]]}, r"radii in \(0, 0.1\]"),
         ({"q": [0.0, 0.0]}, "'q' must be 3 finite"),
         ({"goal": [np.nan, 0]}, "'goal' must be 2"),
         ({"obstacles": np.zeros((4, 3))}, "'obstacles' must be at most 3"),
