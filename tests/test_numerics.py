@@ -69,7 +69,10 @@ def test_rmp2_in_float32_never_raises_for_a_metric_singular_to_working_precision
 def test_resolve_changes_nothing_where_the_solve_is_regular():
     torch.manual_seed(0)
     factor = torch.randn(16, 3, 3, dtype=torch.float64)
-    metric, force = factor @ factor.transpose(1, 2) + 0.1 * torch.eye(3, dtype=torch.float64), torch.randn(16, 3, dtype=torch.float64)
+    metric, force = (
+        factor @ factor.transpose(1, 2) + 0.1 * torch.eye(3, dtype=torch.float64),
+        torch.randn(16, 3, dtype=torch.float64),
+    )
     expected = torch.linalg.solve(metric + sb3_rmp2.solver.DEFAULT_DAMPING * torch.eye(3, dtype=torch.float64), force)
     torch.testing.assert_close(sb3_rmp2.resolve(metric, force), expected, rtol=0, atol=0)
 

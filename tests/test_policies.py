@@ -222,10 +222,10 @@ def test_a_compile_failure_on_a_later_call_warns_and_falls_back(monkeypatch, fai
     for call in range(2, 4):
         if call == failing_call:
             with pytest.warns(UserWarning, match="torch.compile failed.*donated buffers"):
-                action = graph(obs[: call])
+                action = graph(obs[:call])
         else:
-            action = graph(obs[: call])
-        torch.testing.assert_close(action, graph.solve(obs[: call]))
+            action = graph(obs[:call])
+        torch.testing.assert_close(action, graph.solve(obs[:call]))
     assert graph.compile is False and len(calls) == failing_call
 
 

@@ -158,7 +158,9 @@ def refusals(seed: int) -> tuple[int, int]:
     rng = np.random.default_rng(seed)
     observation = sample_states("box", 64, rng)
     index = rng.integers(0, observation.shape[1], 64)
-    observation[np.arange(64), index] = rng.choice([-1.0, 1.0], 64) * PointReachGraph.max_observation * rng.uniform(1.01, 1e13, 64)
+    observation[np.arange(64), index] = (
+        rng.choice([-1.0, 1.0], 64) * PointReachGraph.max_observation * rng.uniform(1.01, 1e13, 64)
+    )
     refused = 0
     graph, _ = graphs(1.0, "reverse", seed)
     for row in observation:
@@ -184,9 +186,11 @@ def plot(rows: list[dict], path: Path) -> None:
             axis.stairs(counts / max(1, len(values)), np.clip(bins, 1e-9, None), label=case)
         axis.axvline(AGREEMENT, color="k", linestyle=":", label=f"tolerance {AGREEMENT}")
         axis.set_xscale("log")
+        axis.set_yscale("log")
+        axis.set_ylim(1e-7, 1.5)
         axis.set_title(f"backend {backend!r}")
         axis.set_xlabel("|clip(a float32) − clip(a float64)|, action units")
-    axes[0].set_ylabel("fraction of states")
+    axes[0].set_ylabel("fraction of states (first bin: < 1e-9)")
     axes[-1].legend(fontsize=7)
     figure.suptitle("RMP² policy on adversarial states: float32 vs float64 (weights ×1, ×10, ×100 pooled)")
     figure.tight_layout()
@@ -208,11 +212,14 @@ def main(argv: list[str] | None = None) -> list[dict]:
     arguments = parser.parse_args(argv)
     torch.set_num_threads(1)
     rows = run(arguments.states, arguments.batch, arguments.seed, solve_in_float64=not arguments.float32_solve)
-    print(f"{'case':<12} {'weights':>7} {'backend':>8} {'states':>7} {'exceptions':>10} {'non-finite':>10}"
-          f" {'|Δa|>0.1':>9} {'max |Δa|':>9} {'s':>6}")
+    print(
+        f"{'case':<12} {'weights':>7} {'backend':>8} {'states':>7} {'exceptions':>10} {'non-finite':>10}"
+        f" {'|Δa|>0.1':>9} {'max |Δa|':>9} {'s':>6}"
+    )
     for r in rows:
         print(
-            f"{r['case']:<12} {'×' + format(r['weight_scale'], 'g'):>7} {r['backend']:>8} {r['states']:>7} {r['exceptions']:>10}"
+            f"{r['case']:<12} {'×' + format(r['weight_scale'], 'g'):>7} {r['backend']:>8} {r['states']:>7}"
+            f" {r['exceptions']:>10}"
             f" {r['non_finite']:>10} {r['disagree']:>9} {r['largest_difference']:>9.2e} {r['seconds']:>6.1f}"
         )
     total = sum(r["states"] for r in rows)
@@ -222,7 +229,10 @@ def main(argv: list[str] | None = None) -> list[dict]:
         f" |Δa| > {AGREEMENT}: {sum(r['disagree'] for r in rows)}"
     )
     refused, tried = refusals(arguments.seed)
-    print(f"observations beyond max_observation={PointReachGraph.max_observation:g}: {refused} of {tried} refused with a ValueError")
+    print(
+        f"observations beyond max_observation={PointReachGraph.max_observation:g}:"
+        f" {refused} of {tried} refused with a ValueError"
+    )
     if arguments.out is not None:
         arguments.out.mkdir(parents=True, exist_ok=True)
         name = "float32_agreement_float32_solve.png" if arguments.float32_solve else "float32_agreement.png"
