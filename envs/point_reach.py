@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -16,6 +15,7 @@ from envs.point_reach_core import (
     observe,
     sample_task,
     step_tasks,
+    variant_config,
 )
 from envs.rendering import render_scene
 from envs.task_batch import check_actions, refuse_horizon
@@ -102,7 +102,7 @@ class PointReachEnv(gym.Env):
         if unknown:
             raise TypeError(f"unknown PointReachEnv arguments {sorted(unknown)}; see PointReachConfig")
         refuse_horizon(overrides)
-        self.config = replace(VARIANTS[variant], **overrides)
+        self.config = variant_config(variant, **overrides)
         self.task_spec = self.config.task_spec
         self.observation_space = observation_space(self.config)
         self.action_space = action_space(self.config)

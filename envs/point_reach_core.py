@@ -7,6 +7,7 @@ order of draws, so a vector env of N robots equals N single envs step by step.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -27,6 +28,7 @@ __all__ = [
     "observe",
     "sample_task",
     "step_tasks",
+    "variant_config",
 ]
 
 
@@ -153,6 +155,24 @@ the training square, always 3 obstacles of radius 1.5 to 2.5, one of them across
 path, 15 s to get there."""
 
 VARIANTS = {"train": TRAINING, "ood": OUT_OF_DISTRIBUTION}
+
+
+def variant_config(variant: str, **overrides: Any) -> PointReachConfig:
+    """The config of ``variant`` with ``overrides`` (fields of :class:`PointReachConfig`).
+
+    Fewer obstacle slots (``max_obstacles``) without a ``min_obstacles`` fill every slot where the
+    variant fills all of them (out of distribution) and otherwise keep the variant's minimum.
+    """
+    if variant not in VARIANTS:
+        raise ValueError(f"variant must be one of {sorted(VARIANTS)}, got {variant!r}")
+    unknown = set(overrides) - set(PointReachConfig.__dataclass_fields__)
+    if unknown:
+        raise TypeError(f"unknown PointReachConfig fields {sorted(unknown)}; see PointReachConfig")
+    base = VARIANTS[variant]
+    slots = overrides.get("max_obstacles")
+    if "min_obstacles" not in overrides and isinstance(slots, int) and not isinstance(slots, bool) and slots >= 0:
+        overrides = {**overrides, "min_obstacles": min(base.min_obstacles, slots)}
+    return replace(base, **overrides)
 
 
 @dataclass

@@ -19,7 +19,7 @@ from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
 from envs import planar_arm, planar_arm_core, point_reach, point_reach_core
-from envs.point_reach_core import VARIANTS
+from envs.point_reach_core import VARIANTS, variant_config
 from envs.rendering import render_arm, render_scene
 from envs.task_batch import Transition, check_actions
 
@@ -167,7 +167,7 @@ class PointReachVecEnv(BatchedTaskVecEnv):
         _check_num_envs(num_envs)
         if variant not in VARIANTS:
             raise ValueError(f"variant must be one of {sorted(VARIANTS)}, got {variant!r}")
-        self.config = replace(VARIANTS[variant], **overrides)
+        self.config = variant_config(variant, **overrides)
         self.task_spec = self.config.task_spec
         self.tasks = point_reach_core.Tasks.empty(num_envs, self.config.max_obstacles)
         self.trails: list[list[np.ndarray]] = [[] for _ in range(num_envs)]

@@ -107,6 +107,33 @@ def test_a_second_run_into_the_same_directory_is_refused_unless_overwrite(tmp_pa
     assert list(read_progress(directory)["time/total_timesteps"]) == [400]
 
 
+def test_a_damaged_checkpoint_is_reported_with_its_path_and_nothing_is_renamed(tmp_path, capsys):
+    cli.main(["train", "--iterations", "1", "--out", str(tmp_path), *TINY])
+    directory = tmp_path / "npg-rmp2-seed0"
+    checkpoint = directory / "checkpoint.zip"
+    checkpoint.write_bytes(checkpoint.read_bytes()[:100])  # truncated, as a full disk or a copy cut short leaves it
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["train", "--iterations", "2", "--resume", "--out", str(tmp_path), *TINY])
+    assert exit_info.value.code == 2
+    error = capsys.readouterr().err
+    assert f"checkpoint {checkpoint} is damaged" in error and "--overwrite" in error
+    assert {name for name in run_files(directory) if name.startswith("progress")} == {"progress.csv"}
+
+
+@pytest.mark.parametrize(
+    ("env_id", "env_kwargs"), [("sb3_rmp2/PointReach-v0", '{"max_obstacles": 2}'), (training.ARM_ID, '{"n_links": 2}')]
+)
+def test_env_kwargs_that_change_the_observation_layout_train_and_evaluate(tmp_path, env_id, env_kwargs):
+    (summary,) = cli.main(
+        ["train", "--env", env_id, "--env-kwargs", env_kwargs, "--iterations", "1", "--out", str(tmp_path), *TINY]
+    )
+    assert summary["evaluation"] and all(result["episodes"] == 4 for result in summary["evaluation"].values())
+    directory = tmp_path / "npg-rmp2-seed0"
+    assert {"evaluation.json", "summary.json"} <= run_files(directory)
+    results = cli.main(["evaluate", str(directory / "model.zip"), "--eval-episodes", "2"])
+    assert all(result["episodes"] == 2 for result in results.values())
+
+
 def test_trpo_missing_is_a_clear_error_only_when_trpo_is_asked_for(tmp_path, monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "sb3_contrib", None)  # import sb3_contrib raises ImportError
     with pytest.raises(SystemExit) as exit_info:
