@@ -19,3 +19,14 @@ def test_solver_benchmark_quick_run(tmp_path, capsys):
     output = capsys.readouterr().out
     assert "Solver latency" in output and "PPO training throughput" in output
     assert (tmp_path / "scaling.png").exists()
+
+
+def test_adversarial_benchmark_counts_no_failures_and_writes_its_figure(tmp_path, capsys):
+    from sb3_rmp2.bench import adversarial
+
+    rows = adversarial.main(["--states", "1800", "--batch", "500", "--out", str(tmp_path)])
+    assert len(rows) == len(adversarial.CASES) * len(adversarial.WEIGHT_SCALES) * len(adversarial.BACKENDS)
+    assert sum(r["exceptions"] + r["non_finite"] + r["disagree"] for r in rows) == 0
+    printed = capsys.readouterr().out
+    assert "exceptions 0, non-finite 0, |Δa| > 0.1: 0" in printed and "64 of 64 refused" in printed
+    assert (tmp_path / "float32_agreement.png").stat().st_size > 1000
