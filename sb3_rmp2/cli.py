@@ -37,6 +37,8 @@ from sb3_rmp2.training import (
 
 __all__ = ["build_parser", "config_from_argv", "evaluate_command", "main", "plot_command"]
 
+JSON_OPTIONS = ("env_kwargs", "graph_kwargs", "algorithm_kwargs")
+
 
 def evaluate_command(
     model_path: Path, episodes: int, seed: int, algorithm: str | None = None, json_path: Path | None = None
@@ -58,12 +60,17 @@ def evaluate_command(
     return results
 
 
-def plot_command(directories: list[Path], out: Path | None) -> Path:
-    """Learning curves of the runs in ``directories``; by default next to the first one."""
-    from sb3_rmp2.plots import plot_run_learning_curves
+def plot_command(directories: list[Path], out: Path | None, metrics: list[str] | None = None) -> Path:
+    """Learning curves of the runs in ``directories`` (or, with ``metrics``, one panel per logged
+    metric); by default next to the first directory."""
+    from sb3_rmp2.plots import plot_run_learning_curves, plot_run_metrics
 
-    out = Path(directories[0]) / "learning_curves.png" if out is None else out
-    plot_run_learning_curves(directories, out)
+    default_name = "diagnostics.png" if metrics else "learning_curves.png"
+    out = Path(directories[0]) / default_name if out is None else out
+    if metrics:
+        plot_run_metrics(directories, metrics, out)
+    else:
+        plot_run_learning_curves(directories, out)
     print(f"wrote {out}")
     return out
 
@@ -81,7 +88,7 @@ def add_config_arguments(parser: argparse.ArgumentParser) -> None:
             parser.add_argument(option, action=argparse.BooleanOptionalAction, default=default, help=help_text)
         elif item.name == "seeds":
             parser.add_argument(option, type=int, nargs="+", default=default, metavar="SEED", help=help_text)
-        elif item.name == "env_kwargs":
+        elif item.name in JSON_OPTIONS:
             parser.add_argument(option, type=str, default="{}", metavar="JSON", help=help_text)
         else:
             kind = {"int": int, "float": float, "int | None": int, "float | None": float}.get(str(item.type), str)
@@ -91,7 +98,8 @@ def add_config_arguments(parser: argparse.ArgumentParser) -> None:
 def config_from_arguments(arguments: argparse.Namespace, given: list[str]) -> TrainConfig:
     """The config of parsed options; a preset fills in the options not ``given`` on the command line."""
     values = {item.name: getattr(arguments, item.name) for item in dataclasses.fields(TrainConfig)}
-    values["env_kwargs"] = json_object(values["env_kwargs"])
+    for name in JSON_OPTIONS:
+        values[name] = json_object(values[name], f"--{name.replace('_', '-')}")
     if values["preset"] == "paper":
         explicit = {token.split("=")[0][2:].replace("-", "_") for token in given if token.startswith("--")}
         values.update({key: value for key, value in PAPER_PRESET.items() if key not in explicit})
@@ -130,6 +138,13 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument(
         "--out", type=Path, default=None, help="the figure's path (default: learning_curves.png in the first directory)"
     )
+    plot.add_argument(
+        "--metrics",
+        nargs="+",
+        default=None,
+        metavar="NAME",
+        help="logged columns to plot instead of the return, one panel each, e.g. train/kl train/std (default: none)",
+    )
     experiment = commands.add_parser("experiment", help="the paper's comparison: RMP² vs the neural net, NPG and PPO")
     add_config_arguments(experiment)
     experiment.add_argument(
@@ -155,7 +170,7 @@ def main(argv: list[str] | None = None) -> Any:
                 arguments.model, arguments.eval_episodes, arguments.seed, arguments.algorithm, arguments.json
             )
         if arguments.command == "plot":
-            return plot_command(arguments.directories, arguments.out)
+            return plot_command(arguments.directories, arguments.out, arguments.metrics)
         config = config_from_arguments(arguments, argv[1:])
         configurations = arguments.configs if arguments.command == "experiment" else [config.name]
         for run_config in experiment_configs(config, configurations).values():

@@ -18,7 +18,15 @@ from torch import nn
 
 from envs.spec import DEFAULT_SPEC, PlanarArmSpec, PointReachSpec
 from sb3_rmp2.contract import LeafRMP, TaskMap
-from sb3_rmp2.rmps import CollisionBarrier, Damping, GoalAttractor, LearnedGoalRMP, MaskedRMP, VelocityCap
+from sb3_rmp2.rmps import (
+    CollisionBarrier,
+    Damping,
+    GoalAttractor,
+    LearnedGoalRMP,
+    MaskedRMP,
+    ResidualGoalRMP,
+    VelocityCap,
+)
 from sb3_rmp2.solver import BACKENDS, rmp2
 from sb3_rmp2.taskmaps import distance_to_circles, planar_arm_joint_positions, planar_arm_link_points
 
@@ -91,7 +99,7 @@ def point_robot_graph(
     return task_map, [goal_leaf(goal_rmp, goal), *barriers, damping]
 
 
-GOAL_RMPS = {"learned": LearnedGoalRMP, "attractor": GoalAttractor}
+GOAL_RMPS = {"learned": LearnedGoalRMP, "attractor": GoalAttractor, "residual": ResidualGoalRMP}
 
 
 def make_leaf_rmps(
@@ -102,7 +110,7 @@ def make_leaf_rmps(
     if goal_rmp not in GOAL_RMPS:
         raise ValueError(f"goal_rmp must be one of {sorted(GOAL_RMPS)}, got {goal_rmp!r}")
     goal_rmp_kwargs = dict(goal_rmp_kwargs or {})
-    if goal_rmp == "learned":
+    if goal_rmp in ("learned", "residual"):
         goal_rmp_kwargs.setdefault("dim", goal_dim)
         goal_rmp_kwargs.setdefault("context_dim", goal_dim)
     return (

@@ -62,6 +62,9 @@ class NPG(OnPolicyAlgorithm):
     :param target_kl: KL per step of the ``"kl"`` mode.
     :param cg_max_steps: conjugate-gradient iterations.
     :param cg_damping: multiple of the identity added to F.
+    :param gradient_snr_chunks: if >= 2, log ``train/gradient_snr``, the policy gradient's
+        signal-to-noise ratio estimated from this many chunks of the batch (costs as many extra
+        backward passes); 0: off.
     :param fisher_jvp: how ``J v`` is taken, one of :data:`sb3_rmp2.fisher.JVP_MODES`.
     :param fisher_batch_size: observations used for Fisher-vector products (``None``: all).
     :param n_critic_updates: epochs of the value-function fit per iteration.
@@ -95,6 +98,7 @@ class NPG(OnPolicyAlgorithm):
         fisher_batch_size: int | None = None,
         n_critic_updates: int = 5,
         normalize_advantage: bool = True,
+        gradient_snr_chunks: int = 0,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -137,6 +141,9 @@ class NPG(OnPolicyAlgorithm):
             _init_setup_model=False,
             supported_action_spaces=(spaces.Box,),
         )
+        if gradient_snr_chunks == 1 or gradient_snr_chunks < 0:
+            raise ValueError(f"gradient_snr_chunks must be 0 (off) or >= 2, got {gradient_snr_chunks}")
+        self.gradient_snr_chunks = gradient_snr_chunks
         self.batch_size = batch_size
         self.value_target_lambda = value_target_lambda
         self.step_size_mode = step_size_mode
@@ -195,7 +202,9 @@ class NPG(OnPolicyAlgorithm):
         ratio = torch.exp(log_prob - rollout.old_log_prob)
         surrogate = (ratio * advantages).mean()
         actor = self._actor_parameters()
-        gradient = flatten(torch.autograd.grad(surrogate, actor))
+        gradient = flatten(torch.autograd.grad(surrogate, actor, retain_graph=self.gradient_snr_chunks > 0))
+        if self.gradient_snr_chunks:
+            self.logger.record("train/gradient_snr", self._gradient_snr(ratio * advantages, actor))
 
         fisher_observations = observations
         if self.fisher_batch_size is not None and self.fisher_batch_size < len(observations):
@@ -240,6 +249,22 @@ class NPG(OnPolicyAlgorithm):
         self.logger.record("train/std", float(torch.exp(self.policy.log_std.detach()).mean()))
         self.logger.record("train/fisher_jvp", fisher.jvp_mode)
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+
+    def _gradient_snr(self, weighted: torch.Tensor, actor: list[torch.nn.Parameter]) -> float:
+        """Signal-to-noise ratio of the policy gradient: ``|g| / sqrt(tr Cov(g))``, with the
+        covariance of the batch mean estimated from ``gradient_snr_chunks`` contiguous chunks of the
+        batch (of whole env steps, so of a few envs' episodes each). Below 1, the gradient is
+        mostly noise. ``weighted``: the per-sample surrogate terms ``ratio * advantage``."""
+        chunks = torch.stack(
+            [
+                flatten(torch.autograd.grad(chunk.mean(), actor, retain_graph=True))
+                for chunk in weighted.chunk(self.gradient_snr_chunks)
+            ]
+        )
+        mean = chunks.mean(dim=0)
+        k = len(chunks)
+        variance_of_mean = ((chunks - mean) ** 2).sum() / (k * (k - 1))
+        return float(mean.norm() / variance_of_mean.sqrt().clamp(min=1e-12))
 
     def _step_scale(self, natural_norm: float, quadratic_kl: float) -> float:
         """The factor on the natural direction ``x = F^{-1} g``."""

@@ -19,6 +19,7 @@ __all__ = [
     "learning_curve_figure",
     "plot_learning_curves",
     "plot_run_learning_curves",
+    "plot_run_metrics",
     "plot_trajectories",
     "read_progress",
     "run_curves",
@@ -65,7 +66,8 @@ def run_curves(directories: Sequence[Path]) -> tuple[dict[str, list[dict[str, np
     """The progress tables of train.py runs grouped by configuration (``"npg-rmp2"``), and the
     settings the plot's labels need (env id, envs and steps per iteration) from their config.json.
 
-    A directory is a run (it holds ``config.json``) or a folder of runs (``*/config.json``).
+    A directory is a run (it holds ``config.json``) or a folder of runs (``*/config.json``); with
+    several folders of runs, each label starts with its folder's name.
     """
     runs: dict[str, list[dict[str, np.ndarray]]] = {}
     settings: dict = {}
@@ -78,7 +80,10 @@ def run_curves(directories: Sequence[Path]) -> tuple[dict[str, list[dict[str, np
             raise FileNotFoundError(f"{directory} holds no run (no config.json in it or in its subfolders)")
         for run in found:
             config = json.loads((run / "config.json").read_text())
-            runs.setdefault(f"{config['algorithm']}-{config['policy']}", []).append(read_progress(run))
+            label = f"{config['algorithm']}-{config['policy']}"
+            if len(directories) > 1 and run != directory:  # several folders of runs: keep them apart
+                label = f"{directory.name}: {label}"
+            runs.setdefault(label, []).append(read_progress(run))
             settings = settings or config
     return runs, settings
 
@@ -148,6 +153,52 @@ def plot_run_learning_curves(directories: Sequence[Path], path: Path, paper_valu
     env = str(config.get("env", "")).split("/")[-1]
     steps = f"{config['n_envs']} envs × {config['n_steps']} steps each" if "n_envs" in config else ""
     plot_learning_curves(runs, path, f"{env}: training return per iteration", steps, paper_values)
+
+
+METRIC_LABELS = {
+    "rollout/ep_rew_mean": "training return",
+    "rollout/success_rate": "training success rate",
+    "train/kl": "KL of the step",
+    "train/gradient_snr": "policy-gradient SNR",
+    "train/explained_variance": "value fit: explained variance",
+    "train/std": "action std (normalised units)",
+    "train/surrogate_improvement": "surrogate improvement",
+}
+
+
+def plot_run_metrics(directories: Sequence[Path], metrics: Sequence[str], path: Path) -> None:
+    """One panel per logged metric (``train/kl``, ...): median over seeds per configuration,
+    quartiles shaded, as :func:`plot_run_learning_curves` draws the return."""
+    plt = _pyplot()
+    runs, config = run_curves(directories)
+    columns = min(3, len(metrics))
+    rows = -(-len(metrics) // columns)
+    figure, axes = plt.subplots(rows, columns, figsize=(4.6 * columns, 3.4 * rows), squeeze=False)
+    for axis, metric in zip(axes.flat, metrics, strict=False):
+        for index, (label, tables) in enumerate(runs.items()):
+            curves = [table[metric] for table in tables if metric in table]
+            if not curves:
+                continue
+            length = min(len(curve) for curve in curves)
+            stacked = np.stack([curve[:length] for curve in curves])
+            low, median, high = np.nanpercentile(stacked, [25, 50, 75], axis=0)
+            iterations = np.arange(1, length + 1)
+            color = COLORS[index % len(COLORS)]
+            axis.plot(iterations, median, color=color, label=f"{label} ({len(curves)} seeds)")
+            axis.fill_between(iterations, low, high, color=color, alpha=0.25)
+        axis.set_title(METRIC_LABELS.get(metric, metric), fontsize=9)
+        axis.set_xlabel("iteration")
+        axis.set_ylabel(metric, fontsize=8)
+        if metric in ("train/kl", "train/gradient_snr", "train/std"):
+            axis.set_yscale("log")
+    for axis in list(axes.flat)[len(metrics) :]:
+        axis.set_visible(False)
+    axes.flat[0].legend(fontsize=7)
+    env = str(config.get("env", "")).split("/")[-1]
+    figure.suptitle(f"{env}: training diagnostics per iteration (median over seeds, quartiles shaded)", fontsize=10)
+    figure.tight_layout()
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
 
 
 def trajectory_figure(panels: Sequence[tuple[str, Mapping[str, Trajectory]]], extent: float = 10.0):

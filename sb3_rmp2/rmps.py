@@ -20,6 +20,7 @@ __all__ = [
     "GoalAttractor",
     "LearnedGoalRMP",
     "MaskedRMP",
+    "ResidualGoalRMP",
     "VelocityCap",
     "diagonal_metric",
 ]
@@ -201,13 +202,25 @@ def _mlp(in_features: int, hidden_sizes: Sequence[int], out_features: int, activ
     return nn.Sequential(*layers)
 
 
-class LearnedGoalRMP(nn.Module):
-    """The learned goal-reaching RMP of the paper (Appendix D.1.1).
+LEARNED_GOAL_INPUTS = ("position_and_goal", "offset")
 
-    A metric net and an acceleration net, each an MLP on ``[x, xd, g]`` (paper: 2 hidden layers of
-    32, elu). The metric net's output passes ``tanh`` and is reshaped to ``A (m, m)``; ``M = A A^T``
-    is positive semi-definite with eigenvalues ``<= m^2`` whatever the weights, which is what lets a
-    barrier RMP dominate it near an obstacle. ``f = M a``.
+
+class LearnedGoalRMP(nn.Module):
+    """The learned goal-reaching RMP of the paper (Appendix D.1.1), and the knobs that make it learn.
+
+    A metric net and an acceleration net, each an MLP (paper: 2 hidden layers of 32, elu). The
+    metric net's output passes ``tanh`` and is reshaped to ``A (m, m)``;
+    ``M = (A + c I)(A + c I)^T`` with ``c = metric_offset`` is positive semi-definite with
+    eigenvalues ``<= (m + c)^2`` whatever the weights, which is what lets a barrier RMP dominate
+    it near an obstacle. ``f = M a``.
+
+    With the paper's settings (``inputs="position_and_goal"``, ``metric_offset=0``,
+    ``output_scale=1``) the nets read ``[x, xd, g]`` and start with ``M`` of eigenvalues ~0.01–0.3,
+    the size of the damping RMP's 0.1: the goal acceleration is damped away and learning crawls
+    (docs/learning.md). ``inputs="offset"`` reads ``[x - g, xd]`` (a goal RMP that does not depend
+    on where the goal is, only on how far it is), ``metric_offset=1`` starts ``M`` near ``I``, ten
+    times the damping, and ``output_scale`` scales the initial weights of both output layers (the
+    official code's 0.1).
 
     Deviation from the paper, on by default: the acceleration is soft-bounded,
     ``a = max_acceleration * tanh(a_raw / max_acceleration)``, so the goal force ``|f|`` is bounded
@@ -218,6 +231,9 @@ class LearnedGoalRMP(nn.Module):
     :param hidden_sizes: hidden layer widths of both nets.
     :param activation: activation class of the hidden layers.
     :param max_acceleration: soft bound of the acceleration, or ``None``.
+    :param inputs: ``"position_and_goal"`` (the paper's ``[x, xd, g]``) or ``"offset"`` (``[x - g, xd]``).
+    :param metric_offset: ``c`` of the metric, ``>= 0``.
+    :param output_scale: multiplies the initial weights and biases of both output layers, ``>= 0``.
     """
 
     def __init__(
@@ -227,18 +243,33 @@ class LearnedGoalRMP(nn.Module):
         hidden_sizes: Sequence[int] = (32, 32),
         activation: type[nn.Module] = nn.ELU,
         max_acceleration: float | None = 10.0,
+        inputs: str = "position_and_goal",
+        metric_offset: float = 0.0,
+        output_scale: float = 1.0,
     ) -> None:
         super().__init__()
         if dim < 1 or context_dim < 0:
             raise ValueError(f"dim must be >= 1 and context_dim >= 0, got dim={dim}, context_dim={context_dim}")
         if max_acceleration is not None and max_acceleration <= 0:
             raise ValueError(f"max_acceleration must be > 0 or None, got {max_acceleration}")
+        if inputs not in LEARNED_GOAL_INPUTS:
+            raise ValueError(f"inputs must be one of {LEARNED_GOAL_INPUTS}, got {inputs!r}")
+        if inputs == "offset" and context_dim != dim:
+            raise ValueError(f"inputs='offset' needs a goal of the task space's width {dim}, got context_dim={context_dim}")
+        if metric_offset < 0 or output_scale < 0:
+            raise ValueError(f"metric_offset and output_scale must be >= 0, got {metric_offset} and {output_scale}")
         self.dim = dim
         self.context_dim = context_dim
         self.max_acceleration = max_acceleration
-        in_features = 2 * dim + context_dim
+        self.inputs = inputs
+        self.metric_offset = metric_offset
+        in_features = 2 * dim + (context_dim if inputs == "position_and_goal" else 0)
         self.metric_net = _mlp(in_features, hidden_sizes, dim * dim, activation)
         self.acceleration_net = _mlp(in_features, hidden_sizes, dim, activation)
+        with torch.no_grad():
+            for net in (self.metric_net, self.acceleration_net):
+                net[-1].weight.mul_(output_scale)
+                net[-1].bias.mul_(output_scale)
 
     def forward(
         self, x: torch.Tensor, xd: torch.Tensor, goal: torch.Tensor | None = None
@@ -247,9 +278,22 @@ class LearnedGoalRMP(nn.Module):
 
         :return: ``M (B, m, m)``, ``f (B, m)``.
         """
-        parts = [x, xd] if goal is None else [x, xd, goal]
+        metric, acceleration = self.metric_and_acceleration(x, xd, goal)
+        return metric, torch.einsum("bmn,bn->bm", metric, acceleration)
+
+    def metric_and_acceleration(
+        self, x: torch.Tensor, xd: torch.Tensor, goal: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The RMP in canonical form: ``M (B, m, m)`` and the acceleration ``a (B, m)``."""
+        if self.inputs == "offset":
+            if goal is None or goal.shape != x.shape:
+                raise ValueError(f"LearnedGoalRMP(inputs='offset') needs a goal of x's shape {tuple(x.shape)}")
+            parts = [x - goal, xd]
+        else:
+            parts = [x, xd] if goal is None else [x, xd, goal]
         features = torch.cat(parts, dim=1)
-        if features.shape[1] != 2 * self.dim + self.context_dim:
+        expected = 2 * self.dim + (self.context_dim if self.inputs == "position_and_goal" else 0)
+        if features.shape[1] != expected:
             raise ValueError(
                 f"LearnedGoalRMP expects x, xd of width {self.dim} and goal of width {self.context_dim}, "
                 f"got inputs of total width {features.shape[1]}"
@@ -258,11 +302,47 @@ class LearnedGoalRMP(nn.Module):
         # in float64 (RMPGraph.solve_in_float64); M and f come back in the inputs' dtype.
         features = features.to(self.metric_net[0].weight.dtype)
         factor = torch.tanh(self.metric_net(features)).view(-1, self.dim, self.dim).to(x.dtype)
+        if self.metric_offset:
+            factor = factor + self.metric_offset * torch.eye(self.dim, dtype=x.dtype, device=x.device)
         metric = factor @ factor.transpose(1, 2)
         acceleration = self.acceleration_net(features).to(x.dtype)
         if self.max_acceleration is not None:
             acceleration = self.max_acceleration * torch.tanh(acceleration / self.max_acceleration)
-        return metric, torch.einsum("bmn,bn->bm", metric, acceleration)
+        return metric, acceleration
+
+
+class ResidualGoalRMP(LearnedGoalRMP):
+    """A learned goal RMP that starts as a hand-specified one and corrects it: RMPflow's
+    :class:`GoalAttractor` on ``x - g`` (the prior, ``M_p``, ``a_p``) plus a learned metric ``M_l``
+    and a learned residual acceleration ``a_l`` (the nets of :class:`LearnedGoalRMP`)::
+
+        M = M_p + M_l,    a = a_p + a_l,    f = M a
+
+    With the default ``output_scale=0.1`` the learned outputs start near zero, so the policy starts
+    at the prior; the residual acceleration acts with the prior's full weight from the first
+    iteration (its policy gradient is not damped by a small learned metric, as it is when the
+    learned RMP is a separate leaf beside the prior), and ``a_l`` up to ``max_acceleration`` per
+    axis can cancel the prior's damping. The metric stays bounded (the prior's ``w_u`` plus
+    ``(m + c)^2``), so the barriers still dominate it near obstacles.
+
+    :param prior_kwargs: arguments of the :class:`GoalAttractor` prior (e.g. ``gain``).
+    :param kwargs: arguments of :class:`LearnedGoalRMP` (defaults here: ``inputs="offset"``,
+        ``output_scale=0.1``).
+    """
+
+    def __init__(self, prior_kwargs: dict | None = None, **kwargs) -> None:
+        super().__init__(**{"inputs": "offset", "output_scale": 0.1, **kwargs})
+        self.prior = GoalAttractor(**(prior_kwargs or {}))
+
+    def forward(
+        self, x: torch.Tensor, xd: torch.Tensor, goal: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """:param x: ``(B, m)``. :param xd: ``(B, m)``. :param goal: ``(B, m)``. :return: ``M (B, m, m)``, ``f (B, m)``."""
+        learned_metric, residual = self.metric_and_acceleration(x, xd, goal)
+        prior_metric, prior_force = self.prior(x - goal, xd)
+        prior_acceleration = prior_force / prior_metric.diagonal(dim1=1, dim2=2)  # M_p = w I
+        metric = prior_metric + learned_metric
+        return metric, torch.einsum("bmn,bn->bm", metric, prior_acceleration + residual)
 
 
 class MaskedRMP:

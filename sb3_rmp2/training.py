@@ -59,14 +59,14 @@ class RunDirectoryError(ValueError):
     """A run directory holds a run that the command would overwrite, or a damaged checkpoint."""
 
 
-def json_object(text: str) -> dict[str, Any]:
-    """Parse ``--env-kwargs``: a JSON object, or a ValueError that says so."""
+def json_object(text: str, option: str = "--env-kwargs") -> dict[str, Any]:
+    """Parse a JSON-object option (``--env-kwargs``, ``--graph-kwargs``), or a ValueError that says so."""
     try:
         value = json.loads(text)
     except json.JSONDecodeError as error:
-        raise ValueError(f"--env-kwargs must be a JSON object, got {text!r} ({error})") from None
+        raise ValueError(f"{option} must be a JSON object, got {text!r} ({error})") from None
     if not isinstance(value, dict):
-        raise ValueError(f"--env-kwargs must be a JSON object, got {text!r}")
+        raise ValueError(f"{option} must be a JSON object, got {text!r}")
     return value
 
 
@@ -87,6 +87,20 @@ class TrainConfig:
         default_factory=dict,
         metadata={"help": "JSON object of training-env arguments, e.g. '{\"collision_penalty\": 10}'", "default_text": "{}"},
     )
+    graph_kwargs: dict[str, Any] = field(
+        default_factory=dict,
+        metadata={
+            "help": 'JSON object of RMP2Policy graph arguments, e.g. \'{"goal_rmp": "attractor"}\'',
+            "default_text": "{}",
+        },
+    )
+    algorithm_kwargs: dict[str, Any] = field(
+        default_factory=dict,
+        metadata={
+            "help": "JSON object of algorithm arguments over the defaults, e.g. '{\"cg_damping\": 0.1}'",
+            "default_text": "{}",
+        },
+    )
     iterations: int = field(default=30, metadata={"help": "training iterations (rollout + update)"})
     timesteps: int | None = field(
         default=None, metadata={"help": "budget in env steps; overrides --iterations", "default_text": "unset"}
@@ -97,6 +111,10 @@ class TrainConfig:
     workers: int = field(default=1, metadata={"help": "parallel processes for the seeds (one torch thread each)"})
     out: str = field(default="runs/default", metadata={"help": "output directory"})
     eval_episodes: int = field(default=100, metadata={"help": "evaluation episodes per task distribution"})
+    eval_seed: int = field(
+        default=10_000,
+        metadata={"help": "seed of the evaluation tasks; tune settings on another one than the results use"},
+    )
     checkpoint_every: int = field(default=10, metadata={"help": "iterations between atomic checkpoints"})
     resume: bool = field(default=False, metadata={"help": "continue each run from its checkpoint.zip"})
     overwrite: bool = field(default=False, metadata={"help": "delete an existing run in the same directory first"})
@@ -140,10 +158,12 @@ class TrainConfig:
             value = getattr(self, item.name)
             if allowed is not None and value not in allowed and not (value is None and item.default is None):
                 raise ValueError(f"--{item.name.replace('_', '-')} must be one of {allowed}, got {value!r}")
-        if isinstance(self.env_kwargs, str):  # a JSON text, as the command line and config.json of old runs give it
-            self.env_kwargs = json_object(self.env_kwargs)
-        if not isinstance(self.env_kwargs, dict):
-            raise ValueError(f"--env-kwargs must be a JSON object, got {self.env_kwargs!r}")
+        for name in ("env_kwargs", "graph_kwargs", "algorithm_kwargs"):
+            option = f"--{name.replace('_', '-')}"
+            if isinstance(getattr(self, name), str):  # a JSON text, as the command line and old config.json give it
+                setattr(self, name, json_object(getattr(self, name), option))
+            if not isinstance(getattr(self, name), dict):
+                raise ValueError(f"{option} must be a JSON object, got {getattr(self, name)!r}")
         if self.compile and self.env not in POINT_REACH_IDS:
             raise ValueError(f"--compile is implemented for the point-reach graph only, not --env {self.env}")
         for name in ("iterations", "n_envs", "n_steps", "workers", "eval_episodes", "checkpoint_every"):
@@ -243,6 +263,7 @@ def make_model(config: TrainConfig, seed: int, env, log_directory: Path):
     if config.policy == "rmp2":
         policy = "RMP2Policy"
         graph_kwargs = dict(backend="forward", compile=True) if config.compile else dict(backend=config.backend)
+        graph_kwargs |= config.graph_kwargs
         if task_spec is not None:
             graph_kwargs["spec"] = task_spec
         policy_kwargs: dict[str, Any] = dict(log_std_init=0.0, graph_kwargs=graph_kwargs)
@@ -269,7 +290,7 @@ def make_model(config: TrainConfig, seed: int, env, log_directory: Path):
         "ppo": dict(batch_size=min(400, batch), n_epochs=10, learning_rate=3e-4),
         "trpo": dict(batch_size=min(256, batch), target_kl=0.01),
         "a2c": dict(learning_rate=7e-4),
-    }[config.algorithm]
+    }[config.algorithm] | config.algorithm_kwargs
     model = algorithm_class(config.algorithm)(
         policy, env, seed=seed, device=config.device, policy_kwargs=policy_kwargs, verbose=0, **common, **settings
     )
@@ -425,7 +446,7 @@ def evaluate_and_plot(model, config: TrainConfig, directory: Path, seed: int) ->
     results = {}
     panels = []
     for variant, evaluate in evaluation_suite(config.env, config.env_kwargs).items():
-        evaluation = evaluate(model, episodes=config.eval_episodes, seed=10_000, keep_trajectories=2)
+        evaluation = evaluate(model, episodes=config.eval_episodes, seed=config.eval_seed, keep_trajectories=2)
         results[variant] = evaluation.summary()
         for index, trajectory in enumerate(evaluation.trajectories):
             panels.append(

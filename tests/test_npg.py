@@ -211,3 +211,17 @@ def test_no_warnings_in_a_plain_run():
     with warnings.catch_warnings():
         warnings.simplefilter("error", UserWarning)
         NPG("MlpPolicy", "Pendulum-v1", n_steps=64, batch_size=32, seed=0).learn(64)
+
+
+def test_gradient_snr_is_logged_when_asked_for_and_bad_chunk_counts_are_refused(tmp_path):
+    from stable_baselines3.common.logger import configure
+
+    from sb3_rmp2.plots import read_progress
+
+    model = NPG("MlpPolicy", "Pendulum-v1", n_steps=64, gradient_snr_chunks=4, seed=0)
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    model.learn(192)
+    snr = read_progress(tmp_path)["train/gradient_snr"]
+    assert len(snr) == 3 and (snr[1:] > 0).all()  # the first row is logged before any update
+    with pytest.raises(ValueError, match="gradient_snr_chunks must be 0"):
+        NPG("MlpPolicy", "Pendulum-v1", n_steps=64, gradient_snr_chunks=1)

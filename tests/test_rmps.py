@@ -157,3 +157,54 @@ def test_masked_rmp_per_coordinate():
     metric, force = MaskedRMP(CollisionBarrier(), active)(torch.ones(1, 3, dtype=f64), torch.zeros(1, 3, dtype=f64))
     assert metric[0, 1, 1] == 0 and force[0, 1] == 0
     assert metric[0, 0, 0] > 0 and metric[0, 2, 2] > 0
+
+
+def test_learned_goal_rmp_offset_inputs_depend_on_the_offset_only():
+    torch.manual_seed(0)
+    rmp = LearnedGoalRMP(inputs="offset", metric_offset=1.0)
+    x, xd, goal = torch.randn(4, 2), torch.randn(4, 2), torch.randn(4, 2)
+    shift = torch.tensor([[3.0, -2.0]])
+    for computed, shifted in zip(rmp(x, xd, goal), rmp(x + shift, xd, goal + shift), strict=True):
+        torch.testing.assert_close(computed, shifted)
+
+
+def test_metric_offset_and_output_scale_shape_the_initial_metric():
+    torch.manual_seed(0)
+    x, xd, goal = torch.randn(64, 2), torch.randn(64, 2), torch.randn(64, 2)
+    paper_metric, _ = LearnedGoalRMP()(x, xd, goal)
+    torch.manual_seed(0)
+    offset_metric, offset_force = LearnedGoalRMP(metric_offset=1.0, output_scale=0.0)(x, xd, goal)
+    assert torch.linalg.eigvalsh(paper_metric).max() < 2.0
+    torch.testing.assert_close(offset_metric, torch.eye(2).expand(64, 2, 2))  # (0 + I)(0 + I)^T
+    torch.testing.assert_close(offset_force, torch.zeros(64, 2))  # zero output layers: a = 0
+    assert torch.linalg.eigvalsh(LearnedGoalRMP(metric_offset=1.0)(x, xd, goal)[0]).min() >= 0
+
+
+def test_residual_goal_rmp_starts_at_its_prior_and_its_residual_gets_gradients():
+    from sb3_rmp2.rmps import ResidualGoalRMP
+
+    torch.manual_seed(0)
+    x, xd, goal = torch.randn(8, 2, dtype=torch.float64), torch.randn(8, 2, dtype=torch.float64), torch.randn(8, 2)
+    residual = ResidualGoalRMP(prior_kwargs=dict(gain=10.0), output_scale=0.0).double()
+    prior_metric, prior_force = GoalAttractor(gain=10.0)(x - goal.double(), xd)
+    metric, force = residual(x, xd, goal.double())
+    torch.testing.assert_close(metric, prior_metric)
+    torch.testing.assert_close(force, prior_force)
+    residual = ResidualGoalRMP(prior_kwargs=dict(gain=10.0)).double()
+    _, force = residual(x, xd, goal.double())
+    (gradient,) = torch.autograd.grad(force.square().sum(), [residual.acceleration_net[-1].weight])
+    assert gradient.abs().max() > 1e-3  # the residual acts with the prior's weight, not a tiny learned metric
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        (dict(inputs="absolute"), "inputs must be one of"),
+        (dict(inputs="offset", context_dim=3), "inputs='offset' needs a goal"),
+        (dict(metric_offset=-1.0), "metric_offset and output_scale must be >= 0"),
+        (dict(output_scale=-0.1), "metric_offset and output_scale must be >= 0"),
+    ],
+)
+def test_learned_goal_rmp_rejects_bad_parameterisations(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        LearnedGoalRMP(**kwargs)

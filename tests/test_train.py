@@ -243,3 +243,14 @@ def test_experiment_runs_every_configuration(tmp_path, env_id, evaluations):
     assert {"summary.json", "summary.csv", "per_seed.csv", "learning_curves.png", "trajectories.png"} <= run_files(tmp_path)
     per_seed = (tmp_path / "per_seed.csv").read_text().splitlines()
     assert len(per_seed) == 1 + 4 and per_seed[1].startswith("npg-rmp2,0,")
+
+
+def test_graph_and_algorithm_kwargs_reach_the_model_and_plot_metrics_draws_them(tmp_path):
+    graph = '{"goal_rmp": "residual", "goal_rmp_kwargs": {"prior_kwargs": {"gain": 10}}}'
+    argv = ["train", "--iterations", "2", "--graph-kwargs", graph, "--algorithm-kwargs", '{"gradient_snr_chunks": 4}']
+    cli.main([*argv, "--out", str(tmp_path), *TINY])
+    model = training.load_run_model(tmp_path / "npg-rmp2-seed0" / "model.zip")
+    assert type(model.policy.graph.goal_rmp).__name__ == "ResidualGoalRMP" and model.policy.graph.goal_rmp.prior.gain == 10
+    assert model.gradient_snr_chunks == 4
+    out = cli.main(["plot", str(tmp_path), "--metrics", "train/kl", "train/gradient_snr", "train/std"])
+    assert out == tmp_path / "diagnostics.png" and out.stat().st_size > 1000
