@@ -19,7 +19,9 @@ from torch import nn
 from envs.spec import DEFAULT_SPEC, PlanarArmSpec, PointReachSpec
 from sb3_rmp2.contract import LeafRMP, TaskMap
 from sb3_rmp2.rmps import (
+    ApproachSpeedLimit,
     CollisionBarrier,
+    CombinedRMP,
     Damping,
     GoalAttractor,
     LearnedGoalRMP,
@@ -128,11 +130,15 @@ class RMPGraph(nn.Module):
     divides by ``action_scale`` (the env's acceleration per unit of action). Everything trainable
     (a learned RMP, a task-map parameter) is a submodule or parameter of the graph.
 
-    The action is clamped to ``[-max_action, max_action]``. SB3 clips actions to the box anyway,
-    so with ``max_action >= 1`` (the box is ``[-1, 1]``) the deterministic policy is unchanged; the
-    clamp keeps the enormous accelerations a barrier asks for close to or inside an obstacle
-    (up to ~1e10) out of the Gaussian's mean, where in float32 they would swamp log-probability
-    gradients and Fisher-vector products with round-off.
+    The action is saturated with its direction kept: divided by ``max(1, |a|_inf / max_action)``,
+    so with the default ``max_action = 1`` it lies in the action box ``[-1, 1]^d`` and SB3's and
+    the env's per-axis clip change nothing. Why the direction: a barrier's push out of an obstacle
+    is mostly along the obstacle's normal; clipped per axis, (100, -48) m/s² became (50, -48), a
+    44° turn towards a neighbouring obstacle. With the hand-tuned attractor (gain 10) the per-axis
+    clip let 3 of 500 out-of-distribution episodes collide, the saturation none (docs/policies.md).
+    The saturation also keeps the enormous accelerations a barrier asks for close to or inside an
+    obstacle (up to ~1e10) out of the Gaussian's mean, where in float32 they would swamp
+    log-probability gradients and Fisher-vector products with round-off.
 
     :param observation_size: ``n_obs``, checked against the policy's observation space.
     :param action_size: ``d``, checked against the action space.
@@ -154,7 +160,8 @@ class RMPGraph(nn.Module):
     Observations larger than :attr:`max_observation` in magnitude are refused with a ValueError.
 
     :param backend: solver backend, see :data:`sb3_rmp2.BACKENDS`.
-    :param max_action: clamp of the action, in action units; ``None``: no clamp.
+    :param max_action: largest action component after the saturation, in action units, ``>= 1``;
+        ``None``: no saturation.
     :param compile: compile the solve (requires ``backend="forward"``).
     :param solve_in_float64: solve in float64 (see Precision); ``False``: in the observation's dtype.
     """
@@ -170,7 +177,7 @@ class RMPGraph(nn.Module):
         action_size: int,
         action_scale: float,
         backend: str = "reverse",
-        max_action: float | None = 2.0,
+        max_action: float | None = 1.0,
         compile: bool = False,
         solve_in_float64: bool = True,
     ) -> None:
@@ -219,8 +226,8 @@ class RMPGraph(nn.Module):
             observation = observation.to(torch.float64)
         q, qd, task_map, leaf_rmps = self.build(observation)
         action = rmp2(task_map, leaf_rmps, q, qd, backend=self.backend) / self.action_scale
-        if self.max_action is not None:
-            action = action.clamp(-self.max_action, self.max_action)
+        if self.max_action is not None:  # direction-preserving saturation, see the class docstring
+            action = action / (action.abs().amax(dim=1, keepdim=True) / self.max_action).clamp(min=1.0)
         return action.to(dtype)
 
     def _compiled_solve(self, observation: torch.Tensor) -> torch.Tensor:
@@ -259,6 +266,8 @@ class PointReachGraph(RMPGraph):
     :param compile: compile the solve, see :class:`RMPGraph`.
     :param barrier_layout: one leaf for all obstacles or one each, see :func:`point_robot_graph`.
     :param solve_in_float64: see :class:`RMPGraph`.
+    :param approach_limit_kwargs: arguments of an :class:`ApproachSpeedLimit` on every obstacle
+        distance, beside the barrier; ``None``: none.
     """
 
     def __init__(
@@ -269,10 +278,11 @@ class PointReachGraph(RMPGraph):
         barrier_kwargs: dict | None = None,
         damping_kwargs: dict | None = None,
         backend: str = "reverse",
-        max_action: float | None = 2.0,
+        max_action: float | None = 1.0,
         compile: bool = False,
         barrier_layout: str = "joint",
         solve_in_float64: bool = True,
+        approach_limit_kwargs: dict | None = None,
     ) -> None:
         super().__init__(spec.size, spec.dim, spec.action_scale, backend, max_action, compile, solve_in_float64)
         if barrier_layout not in BARRIER_LAYOUTS:
@@ -282,6 +292,8 @@ class PointReachGraph(RMPGraph):
         self.goal_rmp, self.barrier, self.damping = make_leaf_rmps(
             goal_rmp, goal_rmp_kwargs, barrier_kwargs, damping_kwargs, goal_dim=spec.dim
         )
+        if approach_limit_kwargs is not None:  # the barrier and the approach-speed limit share the distances
+            self.barrier = CombinedRMP(self.barrier, ApproachSpeedLimit(**approach_limit_kwargs))
 
     def build(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, TaskMap, list[LeafRMP]]:
         spec = self.spec
@@ -387,7 +399,7 @@ class PlanarArmGraph(RMPGraph):
         velocity_cap: bool = True,
         velocity_cap_kwargs: dict | None = None,
         backend: str = "reverse",
-        max_action: float | None = 2.0,
+        max_action: float | None = 1.0,
         solve_in_float64: bool = True,
     ) -> None:
         spec = PlanarArmSpec() if spec is None else spec

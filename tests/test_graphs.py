@@ -82,3 +82,17 @@ def test_robot_inside_obstacle_gets_finite_acceleration():
 def test_unknown_barrier_layout_raises():
     with pytest.raises(ValueError, match="barrier_layout must be one of"):
         point_robot_graph(GoalAttractor(), *scene(1)[2:], CollisionBarrier(), Damping(), "tree")
+
+
+def test_saturation_keeps_the_direction_of_the_action():
+    import torch as _torch
+
+    from sb3_rmp2.graphs import PointReachGraph
+
+    observation = _torch.zeros(1, 15, dtype=_torch.float64)
+    observation[0, 4:6] = _torch.tensor([30.0, 10.0])  # a far goal: the attractor asks for more than the box
+    observation[0, 8::3] = -1.0
+    saturated = PointReachGraph(goal_rmp="attractor", goal_rmp_kwargs=dict(gain=200.0)).double()(observation)
+    raw = PointReachGraph(goal_rmp="attractor", goal_rmp_kwargs=dict(gain=200.0), max_action=None).double()(observation)
+    assert raw.abs().max() > 1 and saturated.abs().max() == 1.0
+    _torch.testing.assert_close(saturated, raw / raw.abs().max())
