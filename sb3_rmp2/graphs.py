@@ -19,9 +19,7 @@ from torch import nn
 from envs.spec import DEFAULT_SPEC, PlanarArmSpec, PointReachSpec
 from sb3_rmp2.contract import LeafRMP, TaskMap
 from sb3_rmp2.rmps import (
-    ApproachSpeedLimit,
     CollisionBarrier,
-    CombinedRMP,
     Damping,
     GoalAttractor,
     LearnedGoalRMP,
@@ -266,8 +264,6 @@ class PointReachGraph(RMPGraph):
     :param compile: compile the solve, see :class:`RMPGraph`.
     :param barrier_layout: one leaf for all obstacles or one each, see :func:`point_robot_graph`.
     :param solve_in_float64: see :class:`RMPGraph`.
-    :param approach_limit_kwargs: arguments of an :class:`ApproachSpeedLimit` on every obstacle
-        distance, beside the barrier; ``None``: none.
     """
 
     def __init__(
@@ -282,7 +278,6 @@ class PointReachGraph(RMPGraph):
         compile: bool = False,
         barrier_layout: str = "joint",
         solve_in_float64: bool = True,
-        approach_limit_kwargs: dict | None = None,
     ) -> None:
         super().__init__(spec.size, spec.dim, spec.action_scale, backend, max_action, compile, solve_in_float64)
         if barrier_layout not in BARRIER_LAYOUTS:
@@ -292,8 +287,6 @@ class PointReachGraph(RMPGraph):
         self.goal_rmp, self.barrier, self.damping = make_leaf_rmps(
             goal_rmp, goal_rmp_kwargs, barrier_kwargs, damping_kwargs, goal_dim=spec.dim
         )
-        if approach_limit_kwargs is not None:  # the barrier and the approach-speed limit share the distances
-            self.barrier = CombinedRMP(self.barrier, ApproachSpeedLimit(**approach_limit_kwargs))
 
     def build(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, TaskMap, list[LeafRMP]]:
         spec = self.spec

@@ -15,9 +15,7 @@ from torch import nn
 from sb3_rmp2.contract import LeafRMP
 
 __all__ = [
-    "ApproachSpeedLimit",
     "CollisionBarrier",
-    "CombinedRMP",
     "Damping",
     "GoalAttractor",
     "LearnedGoalRMP",
@@ -150,44 +148,6 @@ class VelocityCap(nn.Module):
         excess = (xd.abs() - self.soft_speed).clamp(min=0.0, max=10.0 * band)
         weight = self.mass * (excess / band) ** 2
         return diagonal_metric(weight), -weight * self.gain * torch.sign(xd) * excess
-
-
-class ApproachSpeedLimit(nn.Module):
-    """Brakes an approach to an obstacle that could no longer be stopped in time, on distances ``z``.
-
-    The barrier of :class:`CollisionBarrier` is a continuous-time guarantee; in an env with a
-    control period (0.1 s) and a bounded acceleration (50 m/s² per axis) a fast robot can reach an
-    obstacle before the barrier's growing metric has slowed it. Per coordinate, with the approach
-    speed the braking ``deceleration`` can still cancel, ``v(z) = sqrt(2 deceleration max(z, 0))``,
-    and the excess ``e = max(0, -zd - v(z))``::
-
-        M = diag(mass min(e / speed_scale, 10)^2)        a = gain e
-
-    Zero while the robot can still stop (every slow motion, and every motion away), so it never
-    shapes the task elsewhere; at one ``speed_scale`` of excess its metric is ``mass``, far above
-    the goal RMP's, and it pushes ``zd`` back up.
-
-    :param deceleration: braking the limit plans with, m/s² (below the env's bound, leaving room).
-    :param mass: metric at one ``speed_scale`` of excess.
-    :param speed_scale: excess speed of full weight, m/s.
-    :param gain: acceleration per m/s of excess (``1 / dt``: cancel the excess in one control step).
-    """
-
-    def __init__(self, deceleration: float = 20.0, mass: float = 100.0, speed_scale: float = 1.0, gain: float = 10.0) -> None:
-        super().__init__()
-        if deceleration <= 0 or mass < 0 or speed_scale <= 0 or gain < 0:
-            raise ValueError(
-                "ApproachSpeedLimit needs deceleration > 0, mass >= 0, speed_scale > 0 and gain >= 0, got "
-                f"deceleration={deceleration}, mass={mass}, speed_scale={speed_scale}, gain={gain}"
-            )
-        self.deceleration, self.mass, self.speed_scale, self.gain = deceleration, mass, speed_scale, gain
-
-    def forward(self, z: torch.Tensor, zd: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """:param z: distances ``(B, m)``. :param zd: their rates ``(B, m)``. :return: ``M (B, m, m)``, ``f (B, m)``."""
-        stoppable = (2.0 * self.deceleration * z.clamp(min=0.0)).sqrt()
-        excess = (-zd - stoppable).clamp(min=0.0, max=10.0 * self.speed_scale)
-        weight = self.mass * (excess / self.speed_scale) ** 2
-        return diagonal_metric(weight), weight * self.gain * excess
 
 
 class GoalAttractor(nn.Module):
@@ -383,22 +343,6 @@ class ResidualGoalRMP(LearnedGoalRMP):
         prior_acceleration = prior_force / prior_metric.diagonal(dim1=1, dim2=2)  # M_p = w I
         metric = prior_metric + learned_metric
         return metric, torch.einsum("bmn,bn->bm", metric, prior_acceleration + residual)
-
-
-class CombinedRMP(nn.Module):
-    """Several RMPs on one task space as one leaf: ``M = sum_i M_i``, ``f = sum_i f_i`` (the same
-    policy as one leaf each, with one task-map output)."""
-
-    def __init__(self, *rmps: nn.Module) -> None:
-        super().__init__()
-        if not rmps:
-            raise ValueError("CombinedRMP needs at least one RMP")
-        self.rmps = nn.ModuleList(rmps)
-
-    def forward(self, x: torch.Tensor, xd: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """:param x: ``(B, m)``. :param xd: ``(B, m)``. :return: ``M (B, m, m)``, ``f (B, m)``."""
-        outputs = [rmp(x, xd) for rmp in self.rmps]
-        return sum(metric for metric, _ in outputs), sum(force for _, force in outputs)
 
 
 class MaskedRMP:
