@@ -60,7 +60,9 @@ def evaluate_command(
     return results
 
 
-def plot_command(directories: list[Path], out: Path | None, metrics: list[str] | None = None) -> Path:
+def plot_command(
+    directories: list[Path], out: Path | None, metrics: list[str] | None = None, best_so_far: bool = False
+) -> Path:
     """Learning curves of the runs in ``directories`` (or, with ``metrics``, one panel per logged
     metric); by default next to the first directory."""
     from sb3_rmp2.plots import plot_run_learning_curves, plot_run_metrics
@@ -70,7 +72,7 @@ def plot_command(directories: list[Path], out: Path | None, metrics: list[str] |
     if metrics:
         plot_run_metrics(directories, metrics, out)
     else:
-        plot_run_learning_curves(directories, out)
+        plot_run_learning_curves(directories, out, best_so_far_panel=best_so_far)
     print(f"wrote {out}")
     return out
 
@@ -139,6 +141,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", type=Path, default=None, help="the figure's path (default: learning_curves.png in the first directory)"
     )
     plot.add_argument(
+        "--best-so-far",
+        action="store_true",
+        help="add a panel with the best return up to each iteration (the paper's Fig. 2b) (default: off)",
+    )
+    plot.add_argument(
         "--metrics",
         nargs="+",
         default=None,
@@ -170,7 +177,7 @@ def main(argv: list[str] | None = None) -> Any:
                 arguments.model, arguments.eval_episodes, arguments.seed, arguments.algorithm, arguments.json
             )
         if arguments.command == "plot":
-            return plot_command(arguments.directories, arguments.out, arguments.metrics)
+            return plot_command(arguments.directories, arguments.out, arguments.metrics, arguments.best_so_far)
         config = config_from_arguments(arguments, argv[1:])
         configurations = arguments.configs if arguments.command == "experiment" else [config.name]
         for run_config in experiment_configs(config, configurations).values():

@@ -133,7 +133,7 @@ def experiment_command(config: TrainConfig, configurations: list[str] = EXPERIME
     write_per_seed_csv(all_summaries, out / "per_seed.csv")
     directories = [Path(s["directory"]) for summaries in all_summaries.values() for s in summaries]
     paper = PAPER_RETURNS if config.env in POINT_REACH_IDS else None
-    plot_run_learning_curves(directories, out / "learning_curves.png", paper_values=paper)
+    plot_run_learning_curves(directories, out / "learning_curves.png", paper_values=paper, best_so_far_panel=True)
     panels = trajectory_panels(config, all_summaries)
     if panels:
         plot_trajectories(panels, out / "trajectories.png", PLOT_EXTENT.get(config.env, 10.0))

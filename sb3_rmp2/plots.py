@@ -88,19 +88,10 @@ def run_curves(directories: Sequence[Path]) -> tuple[dict[str, list[dict[str, np
     return runs, settings
 
 
-def learning_curve_figure(
-    runs: Mapping[str, Sequence[dict[str, np.ndarray]]],
-    title: str,
-    steps_per_iteration: str = "",
-    paper_values: Mapping[str, float] | None = None,
-    metric: str = RETURN_METRIC,
-):
-    """Figure 2 style: per configuration, the median over seeds of ``metric`` per iteration with the
-    first-to-third quartile shaded. ``runs`` maps a label to the progress tables of its seeds."""
-    plt = _pyplot()
+def _draw_curves(axis, runs, metric: str, paper_values, best_so_far: bool = False) -> list:
+    """Median over seeds per configuration (quartiles shaded) on ``axis``; return the legend handles."""
     from matplotlib.patches import Patch
 
-    figure, axis = plt.subplots(figsize=(6.5, 4))
     handles = []
     for index, (label, tables) in enumerate(runs.items()):
         color = COLORS[index % len(COLORS)]
@@ -109,6 +100,8 @@ def learning_curve_figure(
             continue
         length = min(len(curve) for curve in curves)
         stacked = np.stack([curve[:length] for curve in curves])
+        if best_so_far:  # the best policy up to each iteration (paper Fig. 2b)
+            stacked = np.fmax.accumulate(stacked, axis=1)
         iterations = np.arange(1, length + 1)
         low, median, high = np.nanpercentile(stacked, [25, 50, 75], axis=0)
         seeds = f"median of {len(curves)} seeds" if len(curves) > 1 else "1 seed"
@@ -124,10 +117,30 @@ def learning_curve_figure(
             )
     if any(len(tables) > 1 for tables in runs.values()):
         handles.append(Patch(color="0.5", alpha=0.25, label="first to third quartile over seeds"))
-    axis.set_xlabel(f"iteration{f' ({steps_per_iteration})' if steps_per_iteration else ''}")
-    axis.set_ylabel("mean training episode return" if metric == RETURN_METRIC else metric)
-    axis.set_title(title)
-    axis.legend(handles=handles, fontsize=8)
+    return handles
+
+
+def learning_curve_figure(
+    runs: Mapping[str, Sequence[dict[str, np.ndarray]]],
+    title: str,
+    steps_per_iteration: str = "",
+    paper_values: Mapping[str, float] | None = None,
+    metric: str = RETURN_METRIC,
+    best_so_far_panel: bool = False,
+):
+    """Figure 2 style: per configuration, the median over seeds of ``metric`` per iteration with the
+    first-to-third quartile shaded (``runs`` maps a label to the progress tables of its seeds);
+    with ``best_so_far_panel``, a second panel with the best value up to each iteration (Fig. 2b)."""
+    plt = _pyplot()
+    panels = 2 if best_so_far_panel else 1
+    figure, axes = plt.subplots(1, panels, figsize=(6.5 * panels, 4), squeeze=False)
+    for axis, best in zip(axes[0], (False, True)[:panels], strict=True):
+        handles = _draw_curves(axis, runs, metric, paper_values, best_so_far=best)
+        axis.set_xlabel(f"iteration{f' ({steps_per_iteration})' if steps_per_iteration else ''}")
+        label = "mean training episode return" if metric == RETURN_METRIC else metric
+        axis.set_ylabel(f"best {label} so far" if best else label)
+        axis.set_title(f"{title} (best so far)" if best else title)
+        axis.legend(handles=handles, fontsize=7 if len(handles) > 8 else 8)
     figure.tight_layout()
     return figure
 
@@ -139,20 +152,27 @@ def plot_learning_curves(
     steps_per_iteration: str = "",
     paper_values: Mapping[str, float] | None = None,
     metric: str = RETURN_METRIC,
+    best_so_far_panel: bool = False,
 ) -> None:
     """:func:`learning_curve_figure`, saved to ``path``."""
-    figure = learning_curve_figure(runs, title, steps_per_iteration, paper_values, metric)
+    figure = learning_curve_figure(runs, title, steps_per_iteration, paper_values, metric, best_so_far_panel)
     figure.savefig(path, dpi=120)
     _pyplot().close(figure)
 
 
-def plot_run_learning_curves(directories: Sequence[Path], path: Path, paper_values: Mapping[str, float] | None = None) -> None:
+def plot_run_learning_curves(
+    directories: Sequence[Path],
+    path: Path,
+    paper_values: Mapping[str, float] | None = None,
+    best_so_far_panel: bool = False,
+) -> None:
     """The learning curves of train.py runs (see :func:`run_curves`), labelled from their settings:
     what ``train`` writes beside a run and what ``plot`` and ``experiment`` write look the same."""
     runs, config = run_curves(directories)
     env = str(config.get("env", "")).split("/")[-1]
     steps = f"{config['n_envs']} envs × {config['n_steps']} steps each" if "n_envs" in config else ""
-    plot_learning_curves(runs, path, f"{env}: training return per iteration", steps, paper_values)
+    title = f"{env}: training return per iteration"
+    plot_learning_curves(runs, path, title, steps, paper_values, best_so_far_panel=best_so_far_panel)
 
 
 METRIC_LABELS = {

@@ -111,3 +111,11 @@ def test_trajectory_figure_has_titles_axis_labels_units_and_a_legend_for_every_m
     lines = {line.get_label(): line for line in axis.get_lines()}
     assert lines["npg-rmp2 seed 0"].get_color() == lines["npg-rmp2 seed 1"].get_color() != lines["npg-nn seed 0"].get_color()
     assert lines["npg-rmp2 seed 0"].get_linestyle() != lines["npg-rmp2 seed 1"].get_linestyle()
+
+
+def test_the_best_so_far_panel_is_the_running_maximum_of_each_seed():
+    runs = {"npg-rmp2": [{"rollout/ep_rew_mean": np.array([-5.0, -3.0, -4.0, -1.0])}] * 3}
+    figure = learning_curve_figure(runs, "t", best_so_far_panel=True)
+    (_, best_axis) = figure.axes
+    assert best_axis.get_title() == "t (best so far)" and best_axis.get_ylabel() == "best mean training episode return so far"
+    np.testing.assert_array_equal(best_axis.get_lines()[0].get_ydata(), [-5.0, -3.0, -3.0, -1.0])
