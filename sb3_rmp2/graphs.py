@@ -32,6 +32,8 @@ from sb3_rmp2.taskmaps import distance_to_circles, planar_arm_joint_positions, p
 
 __all__ = [
     "BARRIER_LAYOUTS",
+    "POINT_REACH_GRAPHS",
+    "TUNED_ATTRACTOR",
     "PlanarArmGraph",
     "PointReachGraph",
     "RMPGraph",
@@ -100,6 +102,36 @@ def point_robot_graph(
 
 
 GOAL_RMPS = {"learned": LearnedGoalRMP, "attractor": GoalAttractor, "residual": ResidualGoalRMP}
+
+TUNED_ATTRACTOR = dict(gain=100.0, alpha=0.25, eta=10.0, w_u=1.0)
+"""RMPflow's attractor tuned for the point-reach env's control period (docs/learning.md): a constant
+metric (``w_u = w_l = 1``), stiffness ``gain * alpha = 25`` and damping ``eta = 10`` near the goal,
+so ``k dt^2 = 0.25`` and ``d dt = 1`` keep the discrete-time loop well damped; far from the goal the
+pull saturates at ``gain`` (the action bound) and the speed at ``gain / eta = 10`` m/s. The default
+attractor (``gain=1``) crawls; its stiffer variants (gain 20–40 with ``w_u = 10``) orbit the goal."""
+
+POINT_REACH_GRAPHS: dict[str, dict] = {
+    "paper": {},
+    "residual": dict(
+        goal_rmp="residual",
+        goal_rmp_kwargs=dict(max_acceleration=50.0, prior_kwargs=TUNED_ATTRACTOR),
+        barrier_kwargs=dict(epsilon=1.0, max_acceleration=100.0),
+        damping_kwargs=dict(mass=1.0),
+    ),
+    "attractor": dict(
+        goal_rmp="attractor",
+        goal_rmp_kwargs=TUNED_ATTRACTOR,
+        barrier_kwargs=dict(epsilon=1.0, max_acceleration=100.0),
+        damping_kwargs=dict(mass=1.0),
+    ),
+}
+"""``PointReachGraph`` arguments by name. ``"paper"``: the paper's policy class (learned goal RMP on
+``[x, xd, g]``, barriers with epsilon 0.2, damping 0.1; the class defaults). ``"residual"``: a
+learned residual on :data:`TUNED_ATTRACTOR` (:class:`ResidualGoalRMP`, residual accelerations up to
+the action bound), with barriers of metric floor ``epsilon = 1`` and accelerations capped at 100
+m/s², and damping of mass 1: a fast prior collided in 6 of 400 out-of-distribution episodes with
+the paper's barrier and damping (chattering between overlapping obstacles at 0.1 s steps), none
+with these (docs/learning.md). ``"attractor"``: the same graph without learning."""
 
 
 def make_leaf_rmps(

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from sb3_rmp2.graphs import POINT_REACH_GRAPHS
 from sb3_rmp2.solver import BACKENDS
 
 __all__ = [
@@ -87,6 +88,14 @@ class TrainConfig:
         default_factory=dict,
         metadata={"help": "JSON object of training-env arguments, e.g. '{\"collision_penalty\": 10}'", "default_text": "{}"},
     )
+    graph: str = field(
+        default="residual",
+        metadata={
+            "help": "point reach: RMP2Policy's graph; residual (a learned residual on a tuned attractor), "
+            "paper (the paper's learned goal RMP from scratch), attractor (the tuned attractor, no learning)",
+            "choices": ("residual", "paper", "attractor"),
+        },
+    )
     graph_kwargs: dict[str, Any] = field(
         default_factory=dict,
         metadata={
@@ -122,7 +131,7 @@ class TrainConfig:
     preset: str | None = field(
         default=None,
         metadata={
-            "help": "paper: the paper's 500 iterations (explicit options win)",
+            "help": "paper: the paper's 500 iterations and policy class (explicit options win)",
             "choices": ("paper",),
             "default_text": "none",
         },
@@ -183,9 +192,9 @@ class TrainConfig:
         return self.timesteps if self.timesteps is not None else self.iterations * self.n_envs * self.n_steps
 
 
-PAPER_PRESET = dict(iterations=500, training_collision_check="sampled")
-"""The paper's run length and training-time collision check (Appendix D.1, D.2); the step sizes and
-initial standard deviations per policy are the NPG defaults below (0.1 / 0.0 and 0.05 / e)."""
+PAPER_PRESET = dict(iterations=500, training_collision_check="sampled", graph="paper")
+"""The paper's run length, training-time collision check and policy class (Appendix D.1, D.2); the
+step sizes and initial standard deviations per policy are the NPG defaults below (0.1 / 0.0 and 0.05 / e)."""
 
 
 # --- building a model ---------------------------------------------------------------------------
@@ -263,6 +272,8 @@ def make_model(config: TrainConfig, seed: int, env, log_directory: Path):
     if config.policy == "rmp2":
         policy = "RMP2Policy"
         graph_kwargs = dict(backend="forward", compile=True) if config.compile else dict(backend=config.backend)
+        if config.env in POINT_REACH_IDS:
+            graph_kwargs |= POINT_REACH_GRAPHS[config.graph]
         graph_kwargs |= config.graph_kwargs
         if task_spec is not None:
             graph_kwargs["spec"] = task_spec

@@ -8,7 +8,7 @@ import pytest
 import torch
 from stable_baselines3 import PPO
 
-from sb3_rmp2.graphs import PlanarArmGraph
+from sb3_rmp2.graphs import POINT_REACH_GRAPHS, PlanarArmGraph
 from sb3_rmp2.vec_env import PlanarArmVecEnv, PointReachVecEnv
 
 EPISODES = 100
@@ -33,11 +33,14 @@ def count_collisions(model: PPO, variant: str, seed: int) -> tuple[int, int]:
     return int(collided.sum()), int(finished.sum())
 
 
+@pytest.mark.parametrize("graph", ["paper", "residual"])
 @pytest.mark.parametrize("variant", ["train", "ood"])
 @pytest.mark.parametrize("initialisation", INITIALISATIONS)
-def test_random_learned_rmp_never_collides(variant, initialisation):
+def test_random_learned_rmp_never_collides(graph, variant, initialisation):
+    """The paper's policy class and the residual on the tuned attractor (train.py's default graph)."""
     torch.manual_seed(initialisation)
-    model = PPO("RMP2Policy", PointReachVecEnv(1, variant=variant), seed=initialisation)
+    policy_kwargs = dict(graph_kwargs=POINT_REACH_GRAPHS[graph])
+    model = PPO("RMP2Policy", PointReachVecEnv(1, variant=variant), seed=initialisation, policy_kwargs=policy_kwargs)
     collided, finished = count_collisions(model, variant, seed=1000 + initialisation)
     assert finished == EPISODES
     assert collided == 0, f"{collided} of {EPISODES} episodes collided"

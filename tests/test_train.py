@@ -229,7 +229,20 @@ def test_bad_command_lines_exit_with_a_message(arguments, message, capsys):
     assert message in capsys.readouterr().err
 
 
+@pytest.mark.parametrize(
+    ("graph", "goal_rmp"), [("residual", "ResidualGoalRMP"), ("paper", "LearnedGoalRMP"), ("attractor", "GoalAttractor")]
+)
+def test_the_graph_option_picks_the_point_reach_graph(graph, goal_rmp, tmp_path):
+    config = cli.config_from_argv(["--graph", graph, "--n-envs", "2"])
+    model = training.make_model(config, 0, training.make_env(config, 0), log_directory=tmp_path)
+    assert type(model.policy.graph.goal_rmp).__name__ == goal_rmp
+    if graph != "paper":
+        assert model.policy.graph.barrier.epsilon == 1.0 and model.policy.graph.damping.mass == 1.0
+
+
 def test_paper_preset_sets_defaults_that_explicit_options_override():
+    assert cli.config_from_argv(["--preset", "paper"]).graph == "paper"
+    assert cli.config_from_argv([]).graph == "residual"
     assert cli.config_from_argv(["--preset", "paper"]).iterations == 500
     assert cli.config_from_argv(["--preset", "paper", "--iterations", "7"]).iterations == 7
     assert cli.config_from_argv([]).iterations == 30
