@@ -31,7 +31,9 @@ from sb3_rmp2.solver import BACKENDS, rmp2
 from sb3_rmp2.taskmaps import distance_to_circles, planar_arm_joint_positions, planar_arm_link_points
 
 __all__ = [
+    "ARM_TUNED_ATTRACTOR",
     "BARRIER_LAYOUTS",
+    "PLANAR_ARM_GRAPHS",
     "POINT_REACH_GRAPHS",
     "TUNED_ATTRACTOR",
     "PlanarArmGraph",
@@ -132,6 +134,21 @@ the action bound), with barriers of metric floor ``epsilon = 1`` and acceleratio
 m/s², and damping of mass 1: a fast prior collided in 6 of 400 out-of-distribution episodes with
 the paper's barrier and damping (chattering between overlapping obstacles at 0.1 s steps), none
 with these (docs/learning.md). ``"attractor"``: the same graph without learning."""
+
+ARM_TUNED_ATTRACTOR = dict(gain=10.0, alpha=10.0, eta=10.0, w_u=100.0, w_l=100.0)
+"""RMPflow's attractor at the planar arm's end effector, tuned on validation tasks (docs/learning.md):
+a constant metric of 100, so the goal outweighs the joint-space damping and velocity cap
+(the default's metric 1–10 leaves the end effector 0.16 m short on average), stiffness
+``gain * alpha = 100`` and damping ``eta = 10``."""
+
+PLANAR_ARM_GRAPHS: dict[str, dict] = {
+    "paper": {},
+    "residual": dict(goal_rmp="residual", goal_rmp_kwargs=dict(prior_kwargs=ARM_TUNED_ATTRACTOR)),
+    "attractor": dict(goal_rmp="attractor", goal_rmp_kwargs=ARM_TUNED_ATTRACTOR),
+}
+"""``PlanarArmGraph`` arguments by name: the paper-style learned goal RMP at the end effector, a
+learned residual on :data:`ARM_TUNED_ATTRACTOR`, or that attractor alone (barriers, damping and
+velocity cap as in :class:`PlanarArmGraph`)."""
 
 
 def make_leaf_rmps(

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_rmp2.graphs import POINT_REACH_GRAPHS
+from sb3_rmp2.graphs import PLANAR_ARM_GRAPHS, POINT_REACH_GRAPHS
 from sb3_rmp2.solver import BACKENDS
 
 __all__ = [
@@ -91,7 +91,7 @@ class TrainConfig:
     graph: str = field(
         default="residual",
         metadata={
-            "help": "point reach: RMP2Policy's graph; residual (a learned residual on a tuned attractor), "
+            "help": "RMP2Policy's graph (point reach, arm): residual (a learned residual on a tuned attractor), "
             "paper (the paper's learned goal RMP from scratch), attractor (the tuned attractor, no learning)",
             "choices": ("residual", "paper", "attractor"),
         },
@@ -274,6 +274,8 @@ def make_model(config: TrainConfig, seed: int, env, log_directory: Path):
         graph_kwargs = dict(backend="forward", compile=True) if config.compile else dict(backend=config.backend)
         if config.env in POINT_REACH_IDS:
             graph_kwargs |= POINT_REACH_GRAPHS[config.graph]
+        elif config.env == ARM_ID:
+            graph_kwargs |= PLANAR_ARM_GRAPHS[config.graph]
         graph_kwargs |= config.graph_kwargs
         if task_spec is not None:
             graph_kwargs["spec"] = task_spec
