@@ -5,7 +5,15 @@ from sb3_rmp2.graphs import PlanarArmGraph, PointReachGraph, RMPGraph
 from sb3_rmp2.npg import NPG, NPG_PRESETS
 from sb3_rmp2.policies import MLP_BASELINE_KWARGS, RMP2Policy, mlp_baseline_kwargs, register_policy_aliases
 from sb3_rmp2.rmpflow import RMPNode, rmpflow
-from sb3_rmp2.rmps import CollisionBarrier, Damping, GoalAttractor, LearnedGoalRMP, MaskedRMP, VelocityCap
+from sb3_rmp2.rmps import (
+    CollisionBarrier,
+    Damping,
+    GoalAttractor,
+    LearnedGoalRMP,
+    MaskedRMP,
+    ResidualGoalRMP,
+    VelocityCap,
+)
 from sb3_rmp2.solver import BACKENDS, resolve, rmp2, root_rmp
 
 __version__ = "0.1.0"
@@ -27,6 +35,7 @@ __all__ = [
     "RMP2Policy",
     "RMPGraph",
     "RMPNode",
+    "ResidualGoalRMP",
     "VelocityCap",
     "__version__",
     "mlp_baseline_kwargs",
