@@ -26,7 +26,20 @@ __all__ = [
     "trajectory_figure",
 ]
 
-COLORS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:gray", "tab:olive", "tab:cyan", "navy", "gold"]
+COLORS = [
+    "tab:blue",
+    "tab:orange",
+    "tab:green",
+    "tab:red",
+    "tab:purple",
+    "tab:brown",
+    "tab:pink",
+    "tab:gray",
+    "tab:olive",
+    "tab:cyan",
+    "navy",
+    "gold",
+]
 SEED_LINESTYLES = ["-", "--", ":", "-."]
 RETURN_METRIC = "rollout/ep_rew_mean"
 
