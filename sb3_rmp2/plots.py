@@ -207,18 +207,10 @@ def plot_run_metrics(directories: Sequence[Path], metrics: Sequence[str], path: 
     columns = min(3, len(metrics))
     rows = -(-len(metrics) // columns)
     figure, axes = plt.subplots(rows, columns, figsize=(4.6 * columns, 3.4 * rows), squeeze=False)
+    legend_handles: list = []
     for axis, metric in zip(axes.flat, metrics, strict=False):
-        for index, (label, tables) in enumerate(runs.items()):
-            curves = [table[metric] for table in tables if metric in table]
-            if not curves:
-                continue
-            length = min(len(curve) for curve in curves)
-            stacked = np.stack([curve[:length] for curve in curves])
-            low, median, high = np.nanpercentile(stacked, [25, 50, 75], axis=0)
-            iterations = np.arange(1, length + 1)
-            color = COLORS[index % len(COLORS)]
-            axis.plot(iterations, median, color=color, label=f"{label} ({len(curves)} seeds)")
-            axis.fill_between(iterations, low, high, color=color, alpha=0.25)
+        handles = _draw_curves(axis, runs, metric, paper_values=None)
+        legend_handles = legend_handles or handles  # the first panel whose metric any run logged
         axis.set_title(METRIC_LABELS.get(metric, metric), fontsize=9)
         axis.set_xlabel("iteration")
         axis.set_ylabel(metric, fontsize=8)
@@ -226,7 +218,7 @@ def plot_run_metrics(directories: Sequence[Path], metrics: Sequence[str], path: 
             axis.set_yscale("log")
     for axis in list(axes.flat)[len(metrics) :]:
         axis.set_visible(False)
-    axes.flat[0].legend(fontsize=7)
+    axes.flat[0].legend(handles=legend_handles, fontsize=7)
     env = str(config.get("env", "")).split("/")[-1]
     figure.suptitle(f"{env}: training diagnostics per iteration (median over seeds, quartiles shaded)", fontsize=10)
     figure.tight_layout()
