@@ -154,8 +154,9 @@ velocity cap as in :class:`PlanarArmGraph`)."""
 def make_leaf_rmps(
     goal_rmp: str, goal_rmp_kwargs: dict | None, barrier_kwargs: dict | None, damping_kwargs: dict | None, goal_dim: int
 ) -> tuple[nn.Module, CollisionBarrier, Damping]:
-    """The goal RMP (``"learned"`` on ``[x, xd, g]`` of width ``goal_dim``, or ``"attractor"``),
-    the barrier and the damping RMP of a reaching graph, from their keyword arguments."""
+    """The goal RMP (``"learned"`` on ``[x, xd, g]`` of width ``goal_dim``, ``"residual"`` on an
+    attractor, or ``"attractor"``), the barrier and the damping RMP of a reaching graph, from their
+    keyword arguments."""
     if goal_rmp not in GOAL_RMPS:
         raise ValueError(f"goal_rmp must be one of {sorted(GOAL_RMPS)}, got {goal_rmp!r}")
     goal_rmp_kwargs = dict(goal_rmp_kwargs or {})
@@ -255,10 +256,12 @@ class RMPGraph(nn.Module):
         if observation.dim() != 2 or observation.shape[1] != self.observation_size:
             raise ValueError(f"observation must have shape (B, {self.observation_size}), got {tuple(observation.shape)}")
         too_large = ~(observation.abs() <= self.max_observation)  # NaN compares False: caught here too
-        if too_large.any():
-            rows = too_large.any(dim=1).nonzero().flatten().tolist()
-            if not torch.isfinite(observation).all():
+        if too_large.any():  # one reduction on the hot path; the rows are found only for the error
+            non_finite = ~torch.isfinite(observation)
+            if non_finite.any():
+                rows = non_finite.any(dim=1).nonzero().flatten().tolist()
                 raise ValueError(f"observation must be finite; rows {rows[:10]} hold NaN or inf")
+            rows = too_large.any(dim=1).nonzero().flatten().tolist()
             raise ValueError(
                 f"observation magnitudes must be <= max_observation={self.max_observation:g}; rows {rows[:10]} exceed it"
             )
@@ -304,7 +307,7 @@ class PointReachGraph(RMPGraph):
     :class:`envs.spec.PointReachSpec`.
 
     :param spec: the env's observation layout and action scale.
-    :param goal_rmp: ``"learned"`` or ``"attractor"``.
+    :param goal_rmp: ``"learned"``, ``"residual"`` or ``"attractor"`` (see :data:`GOAL_RMPS`).
     :param goal_rmp_kwargs: arguments of :class:`LearnedGoalRMP` or :class:`GoalAttractor`.
     :param barrier_kwargs: arguments of :class:`CollisionBarrier`.
     :param damping_kwargs: arguments of :class:`Damping`.
@@ -418,7 +421,7 @@ class PlanarArmGraph(RMPGraph):
 
     :param spec: the env's :class:`envs.planar_arm.PlanarArmSpec`.
     :param fractions: control points along each link (0 = its joint, 1 = its end; must include 1).
-    :param goal_rmp: ``"learned"`` or ``"attractor"``.
+    :param goal_rmp: ``"learned"``, ``"residual"`` or ``"attractor"`` (see :data:`GOAL_RMPS`).
     :param goal_rmp_kwargs: arguments of the goal RMP.
     :param barrier_kwargs: arguments of :class:`CollisionBarrier`.
     :param damping_kwargs: arguments of :class:`Damping`.
