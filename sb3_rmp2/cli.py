@@ -22,10 +22,10 @@ from pathlib import Path
 from typing import Any
 
 from sb3_rmp2.experiment import EXPERIMENT, experiment_command, experiment_configs
+from sb3_rmp2.run_directory import RunDirectoryError
 from sb3_rmp2.training import (
     PAPER_PRESET,
     MissingExtraError,
-    RunDirectoryError,
     TrainConfig,
     check_can_train,
     format_evaluation,

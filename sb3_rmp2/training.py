@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import shutil
 import time
 import warnings
 from concurrent.futures import ProcessPoolExecutor
@@ -20,6 +19,13 @@ from typing import Any
 import numpy as np
 
 from sb3_rmp2.graphs import PLANAR_ARM_GRAPHS, POINT_REACH_GRAPHS
+from sb3_rmp2.run_directory import (
+    check_run_directory,
+    keep_logged_iterations_up_to,
+    load_checkpoint,
+    prepare_run_directory,
+    run_directory,
+)
 from sb3_rmp2.solver import BACKENDS
 
 __all__ = [
@@ -30,7 +36,6 @@ __all__ = [
     "POINT_REACH_IDS",
     "POLICIES",
     "MissingExtraError",
-    "RunDirectoryError",
     "TrainConfig",
     "algorithm_class",
     "check_can_train",
@@ -54,10 +59,6 @@ VARIANT_LABELS = {"train": "in distribution", "ood": "out of distribution", "arm
 
 class MissingExtraError(ImportError):
     """An optional feature was asked for whose extra is not installed."""
-
-
-class RunDirectoryError(ValueError):
-    """A run directory holds a run that the command would overwrite, or a damaged checkpoint."""
 
 
 def json_object(text: str, option: str = "--env-kwargs") -> dict[str, Any]:
@@ -311,74 +312,6 @@ def make_model(config: TrainConfig, seed: int, env, log_directory: Path):
     return model
 
 
-# --- the run directory ----------------------------------------------------------------------------
-def run_directory(config: TrainConfig, seed: int) -> Path:
-    return Path(config.out) / f"{config.name}-seed{seed}"
-
-
-def check_run_directory(config: TrainConfig, seed: int) -> None:
-    """Refuse to train into a directory that holds a run, unless ``--resume`` or ``--overwrite``."""
-    directory = run_directory(config, seed)
-    if config.resume or config.overwrite or not directory.is_dir() or not any(directory.iterdir()):
-        return
-    raise RunDirectoryError(
-        f"{directory} already holds a run: pass --resume to continue it, --overwrite to replace it, or another --out"
-    )
-
-
-def prepare_run_directory(config: TrainConfig, seed: int) -> Path | None:
-    """Make the run's directory ready; return the checkpoint to resume from, or None for a fresh run.
-
-    ``--overwrite`` deletes the directory; ``--resume`` without a checkpoint starts afresh in an
-    emptied directory, so a fresh run never reads another run's logs.
-    """
-    directory = run_directory(config, seed)
-    checkpoint = directory / "checkpoint.zip"
-    if config.resume and checkpoint.exists():
-        return checkpoint
-    check_run_directory(config, seed)
-    if directory.exists():
-        if config.resume:
-            print(f"{directory}: no checkpoint.zip to resume from, starting afresh", flush=True)
-        shutil.rmtree(directory)
-    directory.mkdir(parents=True)
-    return None
-
-
-def load_checkpoint(config: TrainConfig, checkpoint: Path, env):
-    """Load ``checkpoint.zip``; a damaged file is reported as such, with its path."""
-    import zipfile
-
-    try:
-        return algorithm_class(config.algorithm).load(checkpoint, env=env, device=config.device)
-    except (zipfile.BadZipFile, ValueError, KeyError, EOFError, RuntimeError) as error:
-        raise RunDirectoryError(
-            f"checkpoint {checkpoint} is damaged ({type(error).__name__}: {error}); pass --overwrite to start this run afresh"
-        ) from error
-
-
-def keep_logged_iterations_up_to(directory: Path, timesteps: int) -> None:
-    """Before a resume: move ``progress.csv`` to ``progress.<k>.csv`` (SB3's CSV logger overwrites
-    it) and drop, from every segment, the rows logged after the checkpoint (``time/total_timesteps
-    > timesteps``), which the resumed run logs again."""
-    import csv
-
-    segments = sorted(directory.glob("progress*.csv"))
-    for path in segments:
-        with open(path, newline="") as handle:
-            reader = csv.DictReader(handle)
-            columns, rows = reader.fieldnames or [], list(reader)
-        kept = [row for row in rows if float(row.get("time/total_timesteps") or 0) <= timesteps]
-        if len(kept) < len(rows):
-            with open(path, "w", newline="") as handle:
-                writer = csv.DictWriter(handle, columns)
-                writer.writeheader()
-                writer.writerows(kept)
-    current = directory / "progress.csv"
-    if current.exists():
-        current.rename(directory / f"progress.{len(segments)}.csv")
-
-
 # --- one run --------------------------------------------------------------------------------------
 def train_run(config: TrainConfig, seed: int) -> dict[str, Any]:
     """Train one seed (or resume it), save, evaluate and plot; return a summary."""
@@ -389,10 +322,10 @@ def train_run(config: TrainConfig, seed: int) -> dict[str, Any]:
     if config.workers > 1:
         torch.set_num_threads(1)
     env = make_env(config, seed)
-    checkpoint = prepare_run_directory(config, seed)
-    directory = run_directory(config, seed)
+    directory = run_directory(config.out, config.name, seed)
+    checkpoint = prepare_run_directory(directory, config.resume, config.overwrite)
     if checkpoint is not None:
-        model = load_checkpoint(config, checkpoint, env)
+        model = load_checkpoint(algorithm_class(config.algorithm), checkpoint, env, config.device)
         keep_logged_iterations_up_to(directory, model.num_timesteps)
         model.set_logger(make_logger(directory))
     else:
@@ -517,7 +450,7 @@ def check_can_train(config: TrainConfig) -> None:
     missing (:class:`MissingExtraError`) or a run directory holds a run (:class:`RunDirectoryError`)."""
     algorithm_class(config.algorithm)
     for seed in config.seeds:
-        check_run_directory(config, seed)
+        check_run_directory(run_directory(config.out, config.name, seed), config.resume, config.overwrite)
 
 
 def train_command(config: TrainConfig) -> list[dict[str, Any]]:
