@@ -1,6 +1,8 @@
-"""Gymnasium environments of sb3_rmp2: numpy only (no torch, no sb3_rmp2 import).
+"""Gymnasium environments of sb3_rmp2: numpy and Gymnasium only (no torch).
 
-Importing this package registers the ids below (idempotently):
+This folder sits at the top of the repository and is installed as ``sb3_rmp2.envs`` (so a
+user's own ``envs`` package never shadows it); its modules import each other relatively.
+Importing it registers the ids below (idempotently):
 
 | id                           | variant | horizon |
 |------------------------------|---------|---------|
@@ -13,15 +15,17 @@ from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
 
-from envs.planar_arm import PlanarArmEnv
-from envs.planar_arm_core import PlanarArmConfig
-from envs.point_reach import PointReachEnv
-from envs.point_reach_core import OUT_OF_DISTRIBUTION, TRAINING, VARIANTS, PointReachConfig
-from envs.spec import DEFAULT_SPEC, PLACEHOLDER_RADIUS, PlanarArmSpec, PointReachSpec
+from .planar_arm import PlanarArmEnv
+from .planar_arm_core import PlanarArmConfig
+from .point_reach import PointReachEnv
+from .point_reach_core import OUT_OF_DISTRIBUTION, TRAINING, VARIANTS, PointReachConfig
+from .reaching_task import ReachingEnv, ReachingTask
+from .spec import DEFAULT_SPEC, PLACEHOLDER_RADIUS, PlanarArmSpec, PointReachSpec, ReachingObservationBox, ReachingSpec
 
 __all__ = [
     "DEFAULT_SPEC",
     "ENV_IDS",
+    "EVALUATION_TASKS",
     "OUT_OF_DISTRIBUTION",
     "PLACEHOLDER_RADIUS",
     "TRAINING",
@@ -32,10 +36,26 @@ __all__ = [
     "PointReachConfig",
     "PointReachEnv",
     "PointReachSpec",
+    "ReachingEnv",
+    "ReachingObservationBox",
+    "ReachingSpec",
+    "ReachingTask",
     "register_envs",
 ]
 
 ENV_IDS = {"sb3_rmp2/PointReach-v0": "train", "sb3_rmp2/PointReachOOD-v0": "ood"}
+
+_POINT_REACH_EVALUATION = {
+    "train": ("sb3_rmp2/PointReach-v0", {"collision_check": "full"}),
+    "ood": ("sb3_rmp2/PointReachOOD-v0", {"collision_check": "full"}),
+}
+EVALUATION_TASKS: dict[str, dict[str, tuple[str, dict]]] = {
+    "sb3_rmp2/PointReach-v0": _POINT_REACH_EVALUATION,
+    "sb3_rmp2/PointReachOOD-v0": _POINT_REACH_EVALUATION,
+    "sb3_rmp2/PlanarArmReach-v0": {"arm": ("sb3_rmp2/PlanarArmReach-v0", {})},
+}
+"""How a policy trained on an id is evaluated: label -> (env id, arguments on top of the training
+env's). Point reach: in and out of distribution, with every sub-frame checked for collisions."""
 
 
 def register_envs() -> None:
@@ -44,14 +64,14 @@ def register_envs() -> None:
         if env_id not in registry:
             register(
                 id=env_id,
-                entry_point="envs.point_reach:PointReachEnv",
+                entry_point="sb3_rmp2.envs.point_reach:PointReachEnv",
                 kwargs={"variant": variant},
                 max_episode_steps=VARIANTS[variant].horizon,
             )
     if "sb3_rmp2/PlanarArmReach-v0" not in registry:
         register(
             id="sb3_rmp2/PlanarArmReach-v0",
-            entry_point="envs.planar_arm:PlanarArmEnv",
+            entry_point="sb3_rmp2.envs.planar_arm:PlanarArmEnv",
             max_episode_steps=PlanarArmConfig().horizon,
         )
 

@@ -11,10 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from envs import task_batch
-from envs.checks import at_least, check_fields, integer, number, pair
-from envs.spec import PLACEHOLDER_RADIUS, PlanarArmSpec
-from envs.task_batch import TaskRows, Transition
+from . import task_batch
+from .checks import at_least, check_fields, integer, number, pair
+from .spec import PLACEHOLDER_RADIUS, PlanarArmSpec
+from .task_batch import TaskRows, Transition
 
 __all__ = [
     "ArmTasks",
@@ -185,7 +185,7 @@ def apply_reset_options(tasks: ArmTasks, options: dict, config: PlanarArmConfig)
 
 
 def observe(tasks: ArmTasks) -> np.ndarray:
-    """Flat float32 observations ``(N, spec.size)`` in the order of :class:`envs.spec.PlanarArmSpec`."""
+    """Flat float32 observations ``(N, spec.size)`` in the order of :class:`sb3_rmp2.envs.spec.PlanarArmSpec`."""
     return task_batch.observe((tasks.q, tasks.qd, tasks.goal), tasks.centers, tasks.radii)
 
 

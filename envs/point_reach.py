@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from collections.abc import Sequence
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from envs.point_reach_core import (
+from .point_reach_core import (
     VARIANTS,
     PointReachConfig,
     Tasks,
@@ -17,18 +18,20 @@ from envs.point_reach_core import (
     step_tasks,
     variant_config,
 )
-from envs.rendering import render_scene
-from envs.task_batch import check_actions, refuse_horizon
+from .reaching_task import ReachingEnv, ReachingTask
+from .rendering import render_scene
+from .spec import ReachingObservationBox
+from .task_batch import Transition
 
-__all__ = ["PointReachEnv", "action_space", "observation_space"]
+__all__ = ["PointReachEnv", "PointReachTask", "action_space", "observation_space"]
 
 
-def observation_space(config: PointReachConfig) -> gym.spaces.Box:
-    """Float32 box with finite bounds: the arena for positions, ``max_speed`` for velocities."""
+def observation_space(config: PointReachConfig) -> ReachingObservationBox:
+    """Float32 box carrying the spec, with finite bounds: the arena for positions, ``max_speed`` for velocities."""
     bound = max(config.arena, config.max_speed)
     low = np.full(config.task_spec.size, -bound, dtype=np.float32)
     high = np.full(config.task_spec.size, bound, dtype=np.float32)
-    return gym.spaces.Box(low, high, dtype=np.float32)
+    return ReachingObservationBox(low, high, config.task_spec)
 
 
 def action_space(config: PointReachConfig) -> gym.spaces.Box:
@@ -36,7 +39,58 @@ def action_space(config: PointReachConfig) -> gym.spaces.Box:
     return gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
 
 
-class PointReachEnv(gym.Env):
+class PointReachTask(ReachingTask):
+    """Point reach as a :class:`ReachingTask`: the functions of :mod:`.point_reach_core`."""
+
+    config_class = PointReachConfig
+
+    @classmethod
+    def from_arguments(cls, variant: str = "train", **overrides: Any) -> PointReachTask:
+        """``variant``: ``"train"`` or ``"ood"``; ``overrides``: fields of :class:`PointReachConfig`."""
+        if variant not in VARIANTS:
+            raise ValueError(f"variant must be one of {sorted(VARIANTS)}, got {variant!r}")
+        unknown = set(overrides) - set(PointReachConfig.__dataclass_fields__)
+        if unknown:
+            raise TypeError(
+                f"unknown env arguments {sorted(unknown)}; the arguments are variant and the fields of PointReachConfig"
+            )
+        return cls(variant_config(variant, **overrides))
+
+    @property
+    def view(self) -> float:
+        return self.config.view
+
+    def observation_space(self) -> ReachingObservationBox:
+        return observation_space(self.config)
+
+    def empty(self, n: int) -> Tasks:
+        return Tasks.empty(n, self.config.max_obstacles)
+
+    def sample(self, rng: np.random.Generator, options: dict[str, Any] | None) -> Tasks:
+        tasks = sample_task(rng, self.config)
+        if options:
+            apply_reset_options(tasks, options, self.config)
+        return tasks
+
+    def step(self, tasks: Tasks, actions: np.ndarray, generators: Sequence[np.random.Generator]) -> Transition:
+        sampled = None
+        if self.config.collision_check == "sampled":  # one random sub-frame per robot, from its own generator
+            sampled = np.array([int(g.integers(self.config.substeps, size=1)[0]) for g in generators])
+        return step_tasks(tasks, actions, self.config, sampled)
+
+    def observe(self, tasks: Tasks) -> np.ndarray:
+        return observe(tasks)
+
+    def robot_positions(self, observations: np.ndarray) -> np.ndarray:
+        return observations[:, self.task_spec.configuration].astype(np.float64)
+
+    def render(self, tasks: Tasks, index: int, trail: list[np.ndarray]) -> np.ndarray:
+        return render_scene(
+            tasks.position[index], tasks.goal[index], tasks.centers[index], tasks.radii[index], trail, self.config.view
+        )
+
+
+class PointReachEnv(ReachingEnv):
     """A point robot reaching a goal among up to three circular obstacles (RMP² paper, Appendix D.1).
 
     ## Description
@@ -56,7 +110,7 @@ class PointReachEnv(gym.Env):
     deterministic RMP² policy asked for at most 14 (``docs/envs.md``).
 
     ## Observation Space
-    ``Box(15,)`` float32, laid out as in :mod:`envs.spec` (position, velocity, goal, then
+    ``Box(15,)`` float32, laid out as in :mod:`sb3_rmp2.envs.spec` (position, velocity, goal, then
     ``(centre x, centre y, radius)`` of 3 obstacle slots; an empty slot has radius -1).
 
     ## Rewards
@@ -84,81 +138,14 @@ class PointReachEnv(gym.Env):
 
     ## Arguments
     ``variant``: ``"train"`` (default) or ``"ood"``; any field of
-    :class:`envs.point_reach_core.PointReachConfig` as a keyword overrides it; ``render_mode``:
+    :class:`sb3_rmp2.envs.point_reach_core.PointReachConfig` as a keyword overrides it; ``render_mode``:
     ``"rgb_array"`` or ``"human"``.
 
     ## Version History
     - v0: initial version.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"], "render_fps": 10}
+    task_class = PointReachTask
 
     def __init__(self, variant: str = "train", render_mode: str | None = None, **overrides: Any) -> None:
-        if variant not in VARIANTS:
-            raise ValueError(f"variant must be one of {sorted(VARIANTS)}, got {variant!r}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
-        unknown = set(overrides) - set(PointReachConfig.__dataclass_fields__)
-        if unknown:
-            raise TypeError(f"unknown PointReachEnv arguments {sorted(unknown)}; see PointReachConfig")
-        refuse_horizon(overrides)
-        self.config = variant_config(variant, **overrides)
-        self.task_spec = self.config.task_spec
-        self.observation_space = observation_space(self.config)
-        self.action_space = action_space(self.config)
-        self.render_mode = render_mode
-        self.tasks = Tasks.empty(1, self.config.max_obstacles)
-        self.trail: list[np.ndarray] = []
-        self._figure = None
-
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
-        self.tasks = sample_task(self.np_random, self.config)
-        if options:
-            apply_reset_options(self.tasks, options, self.config)
-        self.trail = [self.tasks.position[0].copy()]
-        return observe(self.tasks)[0], {}
-
-    def step(self, action):
-        actions = check_actions(action, None)
-        sampled = self.np_random.integers(self.config.substeps, size=1) if self.config.collision_check == "sampled" else None
-        transition = step_tasks(self.tasks, actions, self.config, sampled)
-        self.trail.append(self.tasks.position[0].copy())
-        info = transition.info(0)
-        if self.render_mode == "human":
-            self.render()
-        return observe(self.tasks)[0], float(transition.reward[0]), bool(transition.terminated[0]), False, info
-
-    def render(self):
-        if self.render_mode is None:
-            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
-            return None
-        image = render_scene(
-            self.tasks.position[0],
-            self.tasks.goal[0],
-            self.tasks.centers[0],
-            self.tasks.radii[0],
-            self.trail,
-            self.config.view,
-        )
-        if self.render_mode == "rgb_array":
-            return image
-        return self._show(image)
-
-    def _show(self, image: np.ndarray) -> None:
-        import matplotlib.pyplot as plt  # only "human" rendering needs a window
-
-        if self._figure is None:
-            self._figure, axis = plt.subplots()
-            axis.set_axis_off()
-            self._artist = axis.imshow(image)
-        else:
-            self._artist.set_data(image)
-        plt.pause(1.0 / self.metadata["render_fps"])
-
-    def close(self) -> None:
-        if self._figure is not None:
-            import matplotlib.pyplot as plt
-
-            plt.close(self._figure)
-            self._figure = None
+        super().__init__(render_mode=render_mode, variant=variant, **overrides)

@@ -11,10 +11,10 @@ from typing import Any
 
 import numpy as np
 
-from envs import task_batch
-from envs.checks import at_least, boolean, check_fields, integer, number, one_of, pair
-from envs.spec import PLACEHOLDER_RADIUS, PointReachSpec
-from envs.task_batch import TaskRows, Transition
+from . import task_batch
+from .checks import at_least, boolean, check_fields, integer, number, one_of, pair
+from .spec import PLACEHOLDER_RADIUS, PointReachSpec
+from .task_batch import TaskRows, Transition
 
 __all__ = [
     "OUT_OF_DISTRIBUTION",
@@ -254,7 +254,7 @@ def apply_reset_options(tasks: Tasks, options: dict, config: PointReachConfig) -
 
 
 def observe(tasks: Tasks) -> np.ndarray:
-    """Flat float32 observations ``(N, spec.size)`` in the order of :mod:`envs.spec`."""
+    """Flat float32 observations ``(N, spec.size)`` in the order of :mod:`sb3_rmp2.envs.spec`."""
     return task_batch.observe((tasks.position, tasks.velocity, tasks.goal), tasks.centers, tasks.radii)
 
 

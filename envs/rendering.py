@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from envs.planar_arm_core import ArmTasks, joint_positions, segment_distances
+from .planar_arm_core import ArmTasks, joint_positions, segment_distances
 
 __all__ = ["render_arm", "render_scene"]
 
@@ -49,7 +49,7 @@ def render_scene(
 
 
 def render_arm(tasks: ArmTasks, index: int, link_length: float, size: int = 256) -> np.ndarray:
-    """Draw arm ``index`` of :class:`envs.planar_arm_core.ArmTasks` on the square ``[-1, 1]^2``
+    """Draw arm ``index`` of :class:`sb3_rmp2.envs.planar_arm_core.ArmTasks` on the square ``[-1, 1]^2``
     around the base: obstacles, goal, the links as 3-pixel-wide segments, base and end effector."""
     view = 1.0
     links = joint_positions(tasks.q[index], link_length)

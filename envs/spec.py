@@ -1,74 +1,110 @@
-"""What the policy side needs to know of a point-reach env: observation layout and action scale.
+"""What the policy side needs to know of a reaching env: its observation layout and action scale.
 
-| index            | field            | meaning                                          |
-|------------------|------------------|--------------------------------------------------|
-| 0:2              | position         | robot position x                                 |
-| 2:4              | velocity         | robot velocity xd                                |
-| 4:6              | goal             | goal position g                                  |
-| 6 + 3k : 8 + 3k  | obstacle k centre| centre o_k of obstacle slot k (k = 0 .. K-1)     |
-| 8 + 3k           | obstacle k radius| radius r_k; -1 marks an empty (placeholder) slot |
+Every reaching robot shares one layout, described by :class:`ReachingSpec`:
 
-Code that reads observations uses :class:`PointReachSpec` instead of hard-coded offsets. Its
-methods only slice and reshape, so they work on numpy arrays and torch tensors alike.
+| index                         | field          | meaning                                           |
+|-------------------------------|----------------|---------------------------------------------------|
+| ``configuration``  (d)        | q              | configuration: the point's position, joint angles |
+| ``velocity``       (d)        | qd             | its time derivative                               |
+| ``goal``           (w)        | g              | goal position in the workspace                    |
+| ``obstacles``   (K (w + 1))   | o_k, r_k       | per slot: centre (w numbers), then radius         |
 
-Actions are normalised to ``[-1, 1]^2`` (what SB3 and Gymnasium recommend); the robot's
-acceleration is ``u = action_scale * action``.
+``d``: configuration dimension, ``w``: workspace dimension, ``K``: obstacle slots; a slot with
+radius ``PLACEHOLDER_RADIUS`` (-1) is empty. Code that reads observations uses the spec instead
+of hard-coded offsets; its methods only slice and reshape, so they work on numpy arrays and
+torch tensors alike. Actions are normalised to ``[-1, 1]^d`` (what SB3 and Gymnasium
+recommend); the commanded acceleration is ``action_scale * action``.
+
+Each env publishes its spec as ``env.task_spec`` and on its observation space
+(:class:`ReachingObservationBox`), which is how :class:`sb3_rmp2.RMP2Policy` finds the robot's
+graph from the spaces SB3 hands it.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["DEFAULT_SPEC", "PLACEHOLDER_RADIUS", "PlanarArmSpec", "PointReachSpec"]
+import numpy as np
+from gymnasium import spaces
+
+__all__ = [
+    "DEFAULT_SPEC",
+    "PLACEHOLDER_RADIUS",
+    "PlanarArmSpec",
+    "PointReachSpec",
+    "ReachingObservationBox",
+    "ReachingSpec",
+]
 
 PLACEHOLDER_RADIUS = -1.0
 """Radius of an empty obstacle slot: no point is ever within distance -1 of its centre."""
 
 
-@dataclass(frozen=True)
-class PointReachSpec:
-    """Where each field sits in a flat observation ``(..., size)``, and how actions scale."""
+class ReachingSpec:
+    """The observation layout shared by every reaching robot (see the module docstring).
 
-    dim: int = 2
-    """Dimension of the workspace."""
-    max_obstacles: int = 3
-    """Number of obstacle slots K."""
-    action_scale: float = 50.0
+    A robot's spec is a frozen dataclass deriving from this class that defines
+    ``configuration_dim`` (d), ``workspace_dim`` (w), ``max_obstacles`` (K) and ``action_scale``,
+    plus whatever its graph needs (link lengths, speed limits).
+    """
+
+    configuration_dim: int
+    workspace_dim: int
+    max_obstacles: int
+    action_scale: float
     """Acceleration per unit of action: ``u = action_scale * action``."""
 
     @property
-    def position(self) -> slice:
-        return slice(0, self.dim)
+    def configuration(self) -> slice:
+        return slice(0, self.configuration_dim)
 
     @property
     def velocity(self) -> slice:
-        return slice(self.dim, 2 * self.dim)
+        return slice(self.configuration_dim, 2 * self.configuration_dim)
 
     @property
     def goal(self) -> slice:
-        return slice(2 * self.dim, 3 * self.dim)
+        return slice(2 * self.configuration_dim, 2 * self.configuration_dim + self.workspace_dim)
 
     @property
     def obstacles(self) -> slice:
-        """All obstacle slots, ``K * (dim + 1)`` numbers: centre then radius, slot by slot."""
-        start = 3 * self.dim
-        return slice(start, start + self.max_obstacles * (self.dim + 1))
+        """All obstacle slots, ``K * (w + 1)`` numbers: centre then radius, slot by slot."""
+        start = self.goal.stop
+        return slice(start, start + self.max_obstacles * (self.workspace_dim + 1))
 
     @property
     def size(self) -> int:
         return self.obstacles.stop
 
     def obstacle_centers(self, observation):
-        """``(..., size) -> (..., K, dim)``."""
-        return self._obstacle_table(observation)[..., : self.dim]
+        """``(..., size) -> (..., K, w)``."""
+        return self._obstacle_table(observation)[..., : self.workspace_dim]
 
     def obstacle_radii(self, observation):
         """``(..., size) -> (..., K)``; placeholders are ``PLACEHOLDER_RADIUS``."""
-        return self._obstacle_table(observation)[..., self.dim]
+        return self._obstacle_table(observation)[..., self.workspace_dim]
 
     def _obstacle_table(self, observation):
         table = observation[..., self.obstacles]
-        return table.reshape(*table.shape[:-1], self.max_obstacles, self.dim + 1)
+        return table.reshape(*table.shape[:-1], self.max_obstacles, self.workspace_dim + 1)
+
+
+@dataclass(frozen=True)
+class PointReachSpec(ReachingSpec):
+    """A point robot: the configuration is the position in a ``dim``-dimensional workspace."""
+
+    dim: int = 2
+    """Dimension of the workspace (and of the configuration)."""
+    max_obstacles: int = 3
+    action_scale: float = 50.0
+
+    @property
+    def configuration_dim(self) -> int:
+        return self.dim
+
+    @property
+    def workspace_dim(self) -> int:
+        return self.dim
 
 
 DEFAULT_SPEC = PointReachSpec()
@@ -76,48 +112,40 @@ DEFAULT_SPEC = PointReachSpec()
 
 
 @dataclass(frozen=True)
-class PlanarArmSpec:
-    """What the policy side needs to know of a planar-arm env (:mod:`envs.planar_arm`).
-
-    Observation layout ``[q (N), qd (N), goal (2), K x (centre x, centre y, radius)]``; joint
-    acceleration ``action_scale * action``; the arm's link length and joint speed limit.
-    """
+class PlanarArmSpec(ReachingSpec):
+    """A planar arm of ``n_links`` equal links (:mod:`sb3_rmp2.envs.planar_arm`): the configuration
+    is its joint angles, the workspace the plane; joint acceleration ``action_scale * action``."""
 
     n_links: int = 3
     max_obstacles: int = 3
     action_scale: float = 10.0
-    """Joint acceleration per unit of action."""
     link_length: float = 0.25
     max_joint_speed: float = 1.0
     """Joint speeds are clipped to this, rad/s."""
+    workspace_dim: int = 2
 
     @property
-    def joint_angles(self) -> slice:
-        return slice(0, self.n_links)
+    def configuration_dim(self) -> int:
+        return self.n_links
 
-    @property
-    def joint_velocities(self) -> slice:
-        return slice(self.n_links, 2 * self.n_links)
 
-    @property
-    def goal(self) -> slice:
-        return slice(2 * self.n_links, 2 * self.n_links + 2)
+class ReachingObservationBox(spaces.Box):
+    """A ``Box`` that carries its env's :class:`ReachingSpec` as ``task_spec``.
 
-    @property
-    def obstacles(self) -> slice:
-        start = 2 * self.n_links + 2
-        return slice(start, start + 3 * self.max_obstacles)
+    SB3 builds a policy from the spaces alone; the spec on the observation space lets
+    :class:`sb3_rmp2.RMP2Policy` pick the robot's graph with no ``policy_kwargs``. It survives
+    what keeps the space (``TimeLimit``, ``Monitor``, ``DummyVecEnv``, pickling in a saved
+    model); a wrapper that replaces the space drops it, and the policy then says so. Equality
+    is ``Box``'s (shape, dtype, bounds).
+    """
 
-    @property
-    def size(self) -> int:
-        return self.obstacles.stop
+    def __init__(self, low, high, task_spec: ReachingSpec, dtype=np.float32, seed=None) -> None:
+        if not isinstance(task_spec, ReachingSpec):
+            raise TypeError(f"task_spec must be a ReachingSpec, got {task_spec!r}")
+        super().__init__(low, high, dtype=dtype, seed=seed)
+        if self.shape != (task_spec.size,):
+            raise ValueError(f"a {type(task_spec).__name__} lays out {task_spec.size} numbers, the box has shape {self.shape}")
+        self.task_spec = task_spec
 
-    def obstacle_centers(self, observation):
-        """``(..., size) -> (..., K, 2)``."""
-        table = observation[..., self.obstacles]
-        return table.reshape(*table.shape[:-1], self.max_obstacles, 3)[..., :2]
-
-    def obstacle_radii(self, observation):
-        """``(..., size) -> (..., K)``; placeholders are -1."""
-        table = observation[..., self.obstacles]
-        return table.reshape(*table.shape[:-1], self.max_obstacles, 3)[..., 2]
+    def __repr__(self) -> str:
+        return f"ReachingObservationBox({type(self.task_spec).__name__}, shape={self.shape})"

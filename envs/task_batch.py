@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from envs.spec import PLACEHOLDER_RADIUS
+from .spec import PLACEHOLDER_RADIUS
 
 __all__ = ["TaskRows", "Transition", "apply_reset_options", "check_actions", "observe", "refuse_horizon"]
 

@@ -12,10 +12,10 @@ import time
 
 import torch
 
-from sb3_rmp2.graphs import point_robot_graph
-from sb3_rmp2.rmps import CollisionBarrier, Damping, GoalAttractor
-from sb3_rmp2.solver import BACKENDS, rmp2
-from sb3_rmp2.taskmaps import distance_to_circles
+from sb3_rmp2.rmp.rmps import CollisionBarrier, Damping, GoalAttractor
+from sb3_rmp2.rmp.solver import BACKENDS, rmp2
+from sb3_rmp2.rmp.taskmaps import distance_to_circles
+from sb3_rmp2.robots.point_reach import point_robot_graph
 
 
 def random_scenes(batch: int, generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:

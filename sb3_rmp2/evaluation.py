@@ -7,9 +7,9 @@ from typing import Any
 
 import numpy as np
 
-from sb3_rmp2.vec_env import BatchedTaskVecEnv, PlanarArmVecEnv, PointReachVecEnv
+from sb3_rmp2.vec_env import ReachingVecEnv
 
-__all__ = ["Evaluation", "Trajectory", "evaluate", "evaluate_planar_arm", "evaluate_point_reach"]
+__all__ = ["Evaluation", "Trajectory", "evaluate", "evaluate_on", "evaluate_planar_arm", "evaluate_point_reach"]
 
 
 @dataclass
@@ -48,7 +48,7 @@ class Evaluation:
 
 
 def evaluate(
-    model, env: BatchedTaskVecEnv, seed: int = 0, keep_trajectories: int = 0, deterministic: bool = True, variant: str = ""
+    model, env: ReachingVecEnv, seed: int = 0, keep_trajectories: int = 0, deterministic: bool = True, variant: str = ""
 ) -> Evaluation:
     """Run one episode per robot of a batched env (all at once, one horizon) and summarise them.
 
@@ -97,6 +97,23 @@ def _check_episodes(episodes: int) -> None:
         raise ValueError(f"episodes must be an int >= 1, got {episodes!r}")
 
 
+def evaluate_on(
+    env_id: str,
+    model,
+    episodes: int = 100,
+    seed: int = 0,
+    keep_trajectories: int = 0,
+    deterministic: bool = True,
+    label: str | None = None,
+    **arguments: Any,
+) -> Evaluation:
+    """:func:`evaluate` on ``episodes`` tasks of the registered reaching env ``env_id`` (its native
+    vec env, ``arguments`` on top of its registered ones); ``label`` names the result (default: the id)."""
+    _check_episodes(episodes)
+    env = ReachingVecEnv.from_id(env_id, episodes, **arguments)
+    return evaluate(model, env, seed, keep_trajectories, deterministic, env_id if label is None else label)
+
+
 def evaluate_point_reach(
     model,
     variant: str = "train",
@@ -106,17 +123,21 @@ def evaluate_point_reach(
     deterministic: bool = True,
     **overrides: Any,
 ) -> Evaluation:
-    """:func:`evaluate` on ``episodes`` point-reach tasks of ``variant`` (``"train"`` or ``"ood"``),
-    with the full dt/10 collision check (``overrides``: other fields of ``PointReachConfig``)."""
-    _check_episodes(episodes)
-    env = PointReachVecEnv(episodes, variant=variant, **{**overrides, "collision_check": "full"})
-    return evaluate(model, env, seed, keep_trajectories, deterministic, variant)
+    """:func:`evaluate_on` point reach of ``variant`` (``"train"`` or ``"ood"``), with the full dt/10
+    collision check (``overrides``: other fields of ``PointReachConfig``)."""
+    env_id = {"train": "sb3_rmp2/PointReach-v0", "ood": "sb3_rmp2/PointReachOOD-v0"}.get(variant)
+    if env_id is None:
+        raise ValueError(f"variant must be 'train' or 'ood', got {variant!r}")
+    return evaluate_on(
+        env_id, model, episodes, seed, keep_trajectories, deterministic, variant, **{**overrides, "collision_check": "full"}
+    )
 
 
 def evaluate_planar_arm(
     model, episodes: int = 100, seed: int = 0, keep_trajectories: int = 0, deterministic: bool = True, **overrides
 ) -> Evaluation:
-    """:func:`evaluate` on ``episodes`` planar-arm tasks (``overrides``: fields of ``PlanarArmConfig``);
+    """:func:`evaluate_on` the planar arm's tasks (``overrides``: fields of ``PlanarArmConfig``);
     trajectories are the end effector's."""
-    _check_episodes(episodes)
-    return evaluate(model, PlanarArmVecEnv(episodes, **overrides), seed, keep_trajectories, deterministic, "arm")
+    return evaluate_on(
+        "sb3_rmp2/PlanarArmReach-v0", model, episodes, seed, keep_trajectories, deterministic, "arm", **overrides
+    )

@@ -11,12 +11,11 @@ import numpy as np
 
 from sb3_rmp2.training import (
     PAPER_RETURNS,
-    PLOT_EXTENT,
-    POINT_REACH_IDS,
     VARIANT_LABELS,
     TrainConfig,
     evaluation_suite,
     load_run_model,
+    plot_extent,
     train_command,
 )
 
@@ -132,11 +131,11 @@ def experiment_command(config: TrainConfig, configurations: list[str] = EXPERIME
     (out / "summary.csv").write_text("\n".join(lines) + "\n")
     write_per_seed_csv(all_summaries, out / "per_seed.csv")
     directories = [Path(s["directory"]) for summaries in all_summaries.values() for s in summaries]
-    paper = PAPER_RETURNS if config.env in POINT_REACH_IDS else None
+    paper = PAPER_RETURNS.get(config.env)
     plot_run_learning_curves(directories, out / "learning_curves.png", paper_values=paper, best_so_far_panel=True)
     panels = trajectory_panels(config, all_summaries)
     if panels:
-        plot_trajectories(panels, out / "trajectories.png", PLOT_EXTENT.get(config.env, 10.0))
+        plot_trajectories(panels, out / "trajectories.png", plot_extent(config.env, config.env_kwargs))
     print(json.dumps(table, indent=2))
     print(f"wrote {out}/summary.json, summary.csv, per_seed.csv, learning_curves.png, trajectories.png")
     return table

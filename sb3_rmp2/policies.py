@@ -6,6 +6,7 @@ installed) TRPO; NPG has it built in. The dotted path ``sb3_rmp2.policies.RMP2Po
 
 from __future__ import annotations
 
+import inspect
 import math
 from typing import Any
 
@@ -17,13 +18,13 @@ from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.type_aliases import Schedule
 from torch import nn
 
-from envs.spec import DEFAULT_SPEC
-from sb3_rmp2.graphs import PlanarArmGraph, PointReachGraph, RMPGraph
+from sb3_rmp2.envs.spec import DEFAULT_SPEC, ReachingSpec
+from sb3_rmp2.rmp.graph import RMPGraph
+from sb3_rmp2.robots import UnknownRobotError, robot_for_spec
 
-__all__ = ["MLP_BASELINE_KWARGS", "RMP2Policy", "mlp_baseline_kwargs", "register_policy_aliases"]
+__all__ = ["MLP_BASELINE_KWARGS", "RMP2Policy", "mlp_baseline_kwargs", "register_policy_aliases", "resolve_graph"]
 
 DEFAULT_VALUE_NET = (256, 128)
-SHIPPED_GRAPHS = (PointReachGraph, PlanarArmGraph)  # with their default specs
 
 
 class RMP2Policy(ActorCriticPolicy):
@@ -31,19 +32,26 @@ class RMP2Policy(ActorCriticPolicy):
 
     Paper: https://arxiv.org/abs/2011.05192
 
-    The Gaussian's mean is ``graph(observation)``: an :class:`sb3_rmp2.graphs.RMPGraph` that
+    The Gaussian's mean is ``graph(observation)``: an :class:`sb3_rmp2.rmp.graph.RMPGraph` that
     builds the task map and leaf RMPs from the raw observation and solves them with
-    :func:`sb3_rmp2.rmp2`. Trained parameters: the graph's (by default the learned goal RMP) and a
-    state-independent log standard deviation. The value function is a separate MLP on the
-    flattened observation. Orthogonal initialisation, if on, touches the value function only: the
-    RMP networks keep their own initialisation.
+    :func:`sb3_rmp2.rmp2`. Which graph: the robot registered (:mod:`sb3_rmp2.robots`) for the
+    spec the env publishes on its observation space, so ``PPO("RMP2Policy", env)`` needs no
+    ``policy_kwargs`` on any registered robot's env; ``graph`` names one of the robot's
+    configurations, ``graph_class`` replaces the robot's graph. Trained parameters: the graph's
+    (by default the learned goal RMP) and a state-independent log standard deviation. The value
+    function is a separate MLP on the flattened observation. Orthogonal initialisation, if on,
+    touches the value function only: the RMP networks keep their own initialisation.
 
     :param observation_space: a flat ``Box``.
     :param action_space: a ``Box`` of the graph's action size.
     :param lr_schedule: learning-rate schedule.
-    :param graph_class: the :class:`RMPGraph` subclass (default :class:`PointReachGraph`).
-    :param graph_kwargs: its keyword arguments (for the default: ``spec``, ``goal_rmp``,
-        ``goal_rmp_kwargs``, ``barrier_kwargs``, ``damping_kwargs``, ``backend``).
+    :param graph: a named configuration of the env's robot (``"paper"``, the default: the paper's
+        policy class; ``"residual"``, ``"attractor"``; see ``sb3_rmp2.robots.ROBOTS``).
+    :param graph_class: an :class:`RMPGraph` subclass instead of the robot's graph (it gets the
+        env's spec as ``spec`` if it takes one and ``graph_kwargs`` has none).
+    :param graph_kwargs: keyword arguments of the graph, on top of the named configuration
+        (for the shipped graphs: ``goal_rmp``, ``goal_rmp_kwargs``, ``barrier_kwargs``,
+        ``damping_kwargs``, ``backend``, ...).
     :param net_arch: ``dict(pi=[], vf=[...])``; the value net's hidden sizes (default 256, 128).
         ``pi`` must stay empty: the mean comes from the graph.
     :param activation_fn: the value net's activation (default tanh).
@@ -58,7 +66,8 @@ class RMP2Policy(ActorCriticPolicy):
         observation_space: spaces.Space,
         action_space: spaces.Space,
         lr_schedule: Schedule,
-        graph_class: type[RMPGraph] = PointReachGraph,
+        graph: str | None = None,
+        graph_class: type[RMPGraph] | None = None,
         graph_kwargs: dict[str, Any] | None = None,
         net_arch: dict[str, list[int]] | None = None,
         activation_fn: type[nn.Module] = nn.Tanh,
@@ -78,10 +87,7 @@ class RMP2Policy(ActorCriticPolicy):
             net_arch = dict(pi=[], vf=list(DEFAULT_VALUE_NET))
         if not isinstance(net_arch, dict) or net_arch.get("pi", []) != [] or "vf" not in net_arch:
             raise ValueError(f"net_arch must be dict(pi=[], vf=[hidden sizes]) for RMP2Policy, got {net_arch!r}")
-        if not (isinstance(graph_class, type) and issubclass(graph_class, RMPGraph)):
-            raise TypeError(f"graph_class must be a subclass of RMPGraph, got {graph_class!r}")
-        self.graph_class = graph_class
-        self.graph_kwargs = dict(graph_kwargs or {})
+        self.graph_class, self.graph_kwargs = resolve_graph(observation_space, graph, graph_class, graph_kwargs)
         super().__init__(
             observation_space,
             action_space,
@@ -99,12 +105,12 @@ class RMP2Policy(ActorCriticPolicy):
         if graph.observation_size != self.observation_space.shape[0]:
             raise ValueError(
                 f"{self.graph_class.__name__} reads observations of size {graph.observation_size}, "
-                f"but the observation space has shape {self.observation_space.shape}{self._fitting_graph_hint()}"
+                f"but the observation space has shape {self.observation_space.shape}"
             )
         if (graph.action_size,) != self.action_space.shape:
             raise ValueError(
                 f"{self.graph_class.__name__} outputs actions of size {graph.action_size}, "
-                f"but the action space has shape {self.action_space.shape}{self._fitting_graph_hint()}"
+                f"but the action space has shape {self.action_space.shape}"
             )
         assert isinstance(self.action_dist, DiagGaussianDistribution)
         self._build_mlp_extractor()
@@ -118,18 +124,6 @@ class RMP2Policy(ActorCriticPolicy):
             self.value_net.apply(lambda module: self.init_weights(module, gain=1.0))
         self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
 
-    def _fitting_graph_hint(self) -> str:
-        """For the error of a graph that does not fit the spaces: the shipped graph that does, if any."""
-        fitting = [
-            graph_class.__name__
-            for graph_class in SHIPPED_GRAPHS
-            if (graph := graph_class()).observation_size == self.observation_space.shape[0]
-            and (graph.action_size,) == self.action_space.shape
-        ]
-        if not fitting:
-            return "; pass policy_kwargs=dict(graph_class=...) with an RMPGraph for this env"
-        return f"; for this env pass policy_kwargs=dict(graph_class={fitting[0]}) (sb3_rmp2.{fitting[0]})"
-
     @property
     def graph(self) -> RMPGraph:
         """The RMP² graph that gives the mean action."""
@@ -139,6 +133,42 @@ class RMP2Policy(ActorCriticPolicy):
         data = super()._get_constructor_parameters()
         data.update(graph_class=self.graph_class, graph_kwargs=self.graph_kwargs)
         return data
+
+
+def resolve_graph(
+    observation_space: spaces.Space,
+    graph: str | None,
+    graph_class: type[RMPGraph] | None,
+    graph_kwargs: dict[str, Any] | None,
+) -> tuple[type[RMPGraph], dict[str, Any]]:
+    """The graph class and its full keyword arguments for a policy on ``observation_space``.
+
+    Without ``graph_class``: the graph of the robot registered for the space's ``task_spec``, in
+    its configuration ``graph``, with ``graph_kwargs`` on top. With ``graph_class``: that class
+    with ``graph_kwargs``, plus the space's spec as ``spec`` if the class takes one.
+    """
+    graph_kwargs = dict(graph_kwargs or {})
+    spec = getattr(observation_space, "task_spec", None)
+    if graph_class is not None:
+        if not (isinstance(graph_class, type) and issubclass(graph_class, RMPGraph)):
+            raise TypeError(f"graph_class must be a subclass of RMPGraph, got {graph_class!r}")
+        if graph is not None:
+            raise ValueError(f"graph={graph!r} names a configuration of the env's robot: pass graph or graph_class, not both")
+        takes_spec = "spec" in inspect.signature(graph_class.__init__).parameters
+        if isinstance(spec, ReachingSpec) and takes_spec and "spec" not in graph_kwargs:
+            graph_kwargs["spec"] = spec
+        return graph_class, graph_kwargs
+    if not isinstance(spec, ReachingSpec):
+        raise ValueError(
+            f"RMP2Policy finds its graph from the spec that sb3_rmp2's envs publish on their observation space, and "
+            f"{observation_space} carries none (not one of our envs, or a wrapper replaced the space): pass "
+            "policy_kwargs=dict(graph_class=<an RMPGraph subclass>, graph_kwargs=...)"
+        )
+    try:
+        robot = robot_for_spec(spec)
+    except UnknownRobotError as error:
+        raise ValueError(f"{error}; or pass policy_kwargs=dict(graph_class=...)") from None
+    return robot.graph_class, robot.graph_kwargs(spec, graph, **graph_kwargs)
 
 
 def mlp_baseline_kwargs(action_scale: float = DEFAULT_SPEC.action_scale) -> dict[str, Any]:

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_rmp2.graphs import PLANAR_ARM_GRAPHS, POINT_REACH_GRAPHS
+from sb3_rmp2.rmp.solver import BACKENDS
 from sb3_rmp2.run_directory import (
     check_run_directory,
     keep_logged_iterations_up_to,
@@ -26,14 +26,11 @@ from sb3_rmp2.run_directory import (
     prepare_run_directory,
     run_directory,
 )
-from sb3_rmp2.solver import BACKENDS
 
 __all__ = [
     "ALGORITHMS",
-    "ARM_ID",
     "PAPER_PRESET",
     "PAPER_RETURNS",
-    "POINT_REACH_IDS",
     "POLICIES",
     "MissingExtraError",
     "TrainConfig",
@@ -48,12 +45,11 @@ __all__ = [
     "train_run",
 ]
 
-POINT_REACH_IDS = {"sb3_rmp2/PointReach-v0": "train", "sb3_rmp2/PointReachOOD-v0": "ood"}
-ARM_ID = "sb3_rmp2/PlanarArmReach-v0"
-PLOT_EXTENT = {ARM_ID: 0.8}  # half-width of trajectory plots in metres; point reach: 10
 ALGORITHMS = ("npg", "ppo", "trpo", "a2c")
 POLICIES = ("rmp2", "nn")
-PAPER_RETURNS = {"npg-rmp2": -37.90, "npg-nn": -1187.66}  # paper Sec. 4, after 500 iterations
+_PAPER_POINT_REACH = {"npg-rmp2": -37.90, "npg-nn": -1187.66}
+PAPER_RETURNS = {"sb3_rmp2/PointReach-v0": _PAPER_POINT_REACH, "sb3_rmp2/PointReachOOD-v0": _PAPER_POINT_REACH}
+"""The paper's final training returns (Sec. 4, after 500 iterations), by the env they were trained on."""
 VARIANT_LABELS = {"train": "in distribution", "ood": "out of distribution", "arm": "arm tasks"}
 
 
@@ -155,7 +151,7 @@ class TrainConfig:
     compile: bool = field(
         default=False,
         metadata={
-            "help": "torch.compile RMP2Policy's solve (forward backend; point reach): ~2.5x faster PPO, ~50 s to compile"
+            "help": "torch.compile RMP2Policy's solve (forward backend): ~2.5x faster PPO on point reach, ~50 s to compile"
         },
     )
     gamma: float = field(default=0.99, metadata={"help": "discount factor"})
@@ -174,8 +170,6 @@ class TrainConfig:
                 setattr(self, name, json_object(getattr(self, name), option))
             if not isinstance(getattr(self, name), dict):
                 raise ValueError(f"{option} must be a JSON object, got {getattr(self, name)!r}")
-        if self.compile and self.env not in POINT_REACH_IDS:
-            raise ValueError(f"--compile is implemented for the point-reach graph only, not --env {self.env}")
         for name in ("iterations", "n_envs", "n_steps", "workers", "eval_episodes", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
@@ -224,20 +218,22 @@ def algorithm_class(name: str) -> type:
 
 
 def make_env(config: TrainConfig, seed: int):
-    """The training vector env: the native batched one for our ids, SB3's make_vec_env otherwise."""
+    """The training vector env: the native batched one for reaching envs, SB3's make_vec_env otherwise.
+
+    ``--training-collision-check`` sets the env's ``collision_check`` where its config has one.
+    """
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import VecMonitor
 
-    from sb3_rmp2.vec_env import PlanarArmVecEnv, PointReachVecEnv
+    from sb3_rmp2.vec_env import ReachingVecEnv, reaching_env_class, reaching_task_of
 
+    if reaching_env_class(config.env) is None:
+        return make_vec_env(config.env, n_envs=config.n_envs, seed=seed, env_kwargs=config.env_kwargs)
+    task, _ = reaching_task_of(config.env, **config.env_kwargs)
     env_kwargs = dict(config.env_kwargs)
-    if config.env in POINT_REACH_IDS:
+    if "collision_check" in {f.name for f in dataclasses.fields(task.config)}:
         env_kwargs = {"collision_check": config.training_collision_check, **env_kwargs}
-        env = PointReachVecEnv(config.n_envs, variant=POINT_REACH_IDS[config.env], **env_kwargs)
-    elif config.env == ARM_ID:
-        env = PlanarArmVecEnv(config.n_envs, **env_kwargs)
-    else:
-        return make_vec_env(config.env, n_envs=config.n_envs, seed=seed, env_kwargs=env_kwargs)
+    env = ReachingVecEnv.from_id(config.env, config.n_envs, **env_kwargs)
     env.seed(seed)
     return VecMonitor(env)
 
@@ -264,25 +260,16 @@ def make_logger(directory: Path):
 
 def make_model(config: TrainConfig, seed: int, env, log_directory: Path):
     import sb3_rmp2
-    from sb3_rmp2.graphs import PlanarArmGraph
 
     # Our envs publish their observation layout and acceleration per unit of action (50 point
-    # reach, 10 the arm); the graph reads the env's own spec, so --env-kwargs that change it work.
-    task_spec = env.get_attr("task_spec")[0] if config.env in (*POINT_REACH_IDS, ARM_ID) else None
+    # reach, 10 the arm) on the observation space; RMP2Policy finds the robot's graph from it.
+    task_spec = getattr(env.observation_space, "task_spec", None)
     action_scale = task_spec.action_scale if task_spec is not None else 1.0
     if config.policy == "rmp2":
         policy = "RMP2Policy"
-        graph_kwargs = dict(backend="forward", compile=True) if config.compile else dict(backend=config.backend)
-        if config.env in POINT_REACH_IDS:
-            graph_kwargs |= POINT_REACH_GRAPHS[config.graph]
-        elif config.env == ARM_ID:
-            graph_kwargs |= PLANAR_ARM_GRAPHS[config.graph]
+        graph_kwargs = dict(backend="forward", compile_solve=True) if config.compile else dict(backend=config.backend)
         graph_kwargs |= config.graph_kwargs
-        if task_spec is not None:
-            graph_kwargs["spec"] = task_spec
-        policy_kwargs: dict[str, Any] = dict(log_std_init=0.0, graph_kwargs=graph_kwargs)
-        if config.env == ARM_ID:
-            policy_kwargs["graph_class"] = PlanarArmGraph
+        policy_kwargs: dict[str, Any] = dict(log_std_init=0.0, graph=config.graph, graph_kwargs=graph_kwargs)
     else:
         policy = "MlpPolicy"
         policy_kwargs = sb3_rmp2.mlp_baseline_kwargs(action_scale)
@@ -369,20 +356,31 @@ def train_run(config: TrainConfig, seed: int) -> dict[str, Any]:
 
 def evaluation_suite(env_id: str, env_kwargs: dict[str, Any] | None = None) -> dict[str, Any]:
     """How a model trained on ``env_id`` is evaluated: label -> ``evaluate(model, *, episodes, seed,
-    keep_trajectories)``; point reach in and out of distribution, the arm on its tasks, others not.
-    ``env_kwargs`` (the training env's arguments) apply to the evaluation envs too, so a run whose
-    arguments change the observation layout is evaluated on the layout it was trained on."""
+    keep_trajectories)``, from ``sb3_rmp2.envs.EVALUATION_TASKS`` (point reach in and out of
+    distribution, the arm on its tasks; other envs: none). ``env_kwargs`` (the training env's
+    arguments) apply to the evaluation envs too, so a run whose arguments change the observation
+    layout is evaluated on the layout it was trained on; the suite's own arguments win."""
     from functools import partial
 
-    from sb3_rmp2.evaluation import evaluate_planar_arm, evaluate_point_reach
+    from sb3_rmp2.envs import EVALUATION_TASKS
+    from sb3_rmp2.evaluation import evaluate_on
 
-    env_kwargs = dict(env_kwargs or {})
-    if env_id in POINT_REACH_IDS:
-        env_kwargs.pop("collision_check", None)  # evaluation always checks every sub-frame
-        return {variant: partial(evaluate_point_reach, variant=variant, **env_kwargs) for variant in ("train", "ood")}
-    if env_id == ARM_ID:
-        return {"arm": partial(evaluate_planar_arm, **env_kwargs)}
-    return {}
+    return {
+        label: partial(evaluate_on, eval_id, label=label, **{**(env_kwargs or {}), **arguments})
+        for label, (eval_id, arguments) in EVALUATION_TASKS.get(env_id, {}).items()
+    }
+
+
+def plot_extent(env_id: str, env_kwargs: dict[str, Any] | None = None) -> float:
+    """Half-width in metres of trajectory plots: the largest view of the evaluation tasks (10 if none)."""
+    from sb3_rmp2.envs import EVALUATION_TASKS
+    from sb3_rmp2.vec_env import reaching_task_of
+
+    views = [
+        reaching_task_of(eval_id, **{**(env_kwargs or {}), **arguments})[0].view
+        for eval_id, arguments in EVALUATION_TASKS.get(env_id, {}).values()
+    ]
+    return max(views, default=10.0)
 
 
 def evaluate_and_plot(model, config: TrainConfig, directory: Path, seed: int) -> dict[str, Any]:
@@ -399,7 +397,7 @@ def evaluate_and_plot(model, config: TrainConfig, directory: Path, seed: int) ->
                 (f"{VARIANT_LABELS.get(variant, variant)}, task {index}", {f"{config.name} seed {seed}": trajectory})
             )
     atomic_write_json(results, directory / "evaluation.json")
-    plot_trajectories(panels, directory / "trajectories.png", PLOT_EXTENT.get(config.env, 10.0))
+    plot_trajectories(panels, directory / "trajectories.png", plot_extent(config.env, config.env_kwargs))
     plot_run_learning_curves([directory], directory / "learning_curve.png")
     return results
 

@@ -1,16 +1,17 @@
-"""Native SB3 ``VecEnv`` s for the reaching tasks: N robots stepped as one numpy operation.
+"""One native SB3 ``VecEnv`` for every reaching task: N robots stepped as one numpy operation.
 
-:class:`PointReachVecEnv` and :class:`PlanarArmVecEnv` run the same batched functions as their
-single envs (``envs.point_reach_core``, ``envs.planar_arm_core``), with one random generator
-per robot drawn in the same order, so each equals a ``DummyVecEnv`` of N single envs step by
-step: observations, rewards, dones, infos (``TimeLimit.truncated``, ``terminal_observation``),
-resets and seeding. Wrap them in ``VecMonitor`` for episode statistics.
+:class:`ReachingVecEnv` runs a robot's :class:`sb3_rmp2.envs.ReachingTask` (the functions its
+single Gymnasium env runs) with one random generator per robot drawn in the same order, so it
+equals a ``DummyVecEnv`` of N single envs step by step: observations, rewards, dones, infos
+(``TimeLimit.truncated``, ``terminal_observation``), resets and seeding. Wrap it in ``VecMonitor``
+for episode statistics. :meth:`ReachingVecEnv.from_id` builds it for a registered env id;
+:class:`PointReachVecEnv` and :class:`PlanarArmVecEnv` name the shipped ones.
 """
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Sequence
-from dataclasses import replace
 from typing import Any
 
 import gymnasium as gym
@@ -18,60 +19,73 @@ import numpy as np
 from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
-from envs import planar_arm, planar_arm_core, point_reach, point_reach_core
-from envs.point_reach_core import VARIANTS, variant_config
-from envs.rendering import render_arm, render_scene
-from envs.task_batch import Transition, check_actions
+from sb3_rmp2.envs.planar_arm import PlanarArmTask
+from sb3_rmp2.envs.point_reach import PointReachTask
+from sb3_rmp2.envs.reaching_task import ReachingEnv, ReachingTask
+from sb3_rmp2.envs.task_batch import check_actions
 
-__all__ = ["BatchedTaskVecEnv", "PlanarArmVecEnv", "PointReachVecEnv"]
+__all__ = ["PlanarArmVecEnv", "PointReachVecEnv", "ReachingVecEnv", "reaching_env_class", "reaching_task_of"]
 
 
-class BatchedTaskVecEnv(VecEnv):
-    """The bookkeeping shared by the batched reaching envs: seeds, resets, horizons, infos.
+def reaching_env_class(env_id: str) -> type[ReachingEnv] | None:
+    """The :class:`ReachingEnv` subclass registered as ``env_id``, or None for any other env."""
+    entry_point = gym.spec(env_id).entry_point
+    if isinstance(entry_point, str):
+        module, _, name = entry_point.partition(":")
+        entry_point = getattr(importlib.import_module(module), name)
+    return entry_point if isinstance(entry_point, type) and issubclass(entry_point, ReachingEnv) else None
 
-    A subclass sets ``config``, ``task_spec`` and ``tasks`` (a batch with ``set_row``) and
-    implements :meth:`_sample` (one robot's task), :meth:`_transition` (one step of all robots),
-    :meth:`_observe`, :meth:`_image` and :meth:`robot_positions` (for trajectories).
+
+def reaching_task_of(env_id: str, **arguments: Any) -> tuple[ReachingTask, int | None]:
+    """The :class:`ReachingTask` of a registered reaching env id with ``arguments`` on top of its
+    registered keyword arguments, and its registered ``max_episode_steps``."""
+    env_class = reaching_env_class(env_id)
+    if env_class is None:
+        raise ValueError(f"{env_id} is not a reaching env: its entry point is not a ReachingEnv subclass")
+    spec = gym.spec(env_id)
+    return env_class.make_task(**{**spec.kwargs, **arguments}), spec.max_episode_steps
+
+
+class ReachingVecEnv(VecEnv):
+    """N robots of one :class:`ReachingTask` in one batch of arrays.
+
+    :param task: the robot's task (its config included).
+    :param num_envs: number of robots N.
+    :param max_episode_steps: truncation horizon; defaults to the task's horizon.
+    :param render_mode: ``None`` or ``"rgb_array"``.
     """
 
     def __init__(
-        self,
-        num_envs: int,
-        observation_space: gym.spaces.Box,
-        action_space: gym.spaces.Box,
-        horizon: int,
-        max_episode_steps: int | None,
-        render_mode: str | None,
+        self, task: ReachingTask, num_envs: int, max_episode_steps: int | None = None, render_mode: str | None = None
     ) -> None:
+        if not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        self.max_episode_steps = horizon if max_episode_steps is None else max_episode_steps
+        self.task = task
+        self.config = task.config
+        self.task_spec = task.task_spec
+        self.tasks = task.empty(num_envs)
+        self.trails: list[list[np.ndarray]] = [[] for _ in range(num_envs)]
+        self.max_episode_steps = task.horizon if max_episode_steps is None else max_episode_steps
         if self.max_episode_steps < 1:
             raise ValueError(f"max_episode_steps must be >= 1, got {max_episode_steps}")
         self.render_mode = render_mode
-        super().__init__(num_envs, observation_space, action_space)
+        super().__init__(num_envs, task.observation_space(), task.action_space())
         self.generators: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(num_envs)]
         self.episode_steps = np.zeros(num_envs, dtype=np.int64)
-        self._actions = np.zeros((num_envs, action_space.shape[0]))
+        self._actions = np.zeros((num_envs, self.action_space.shape[0]))
 
-    # --- hooks -------------------------------------------------------------------------------
-    def _sample(self, index: int, options: dict[str, Any] | None):
-        """Robot ``index``'s next task (a batch of one), from ``self.generators[index]``."""
-        raise NotImplementedError
-
-    def _transition(self, actions: np.ndarray) -> Transition:
-        """Step every robot in place with checked actions ``(N, d)``."""
-        raise NotImplementedError
-
-    def _observe(self, tasks) -> np.ndarray:
-        raise NotImplementedError
-
-    def _image(self, index: int) -> np.ndarray:
-        raise NotImplementedError
+    @classmethod
+    def from_id(cls, env_id: str, num_envs: int, render_mode: str | None = None, **arguments: Any) -> ReachingVecEnv:
+        """The vec env of a registered reaching env id (``sb3_rmp2/PointReach-v0``, ...), with its
+        registered arguments and ``max_episode_steps``, and ``arguments`` on top."""
+        task, max_episode_steps = reaching_task_of(env_id, **arguments)
+        return cls(task, num_envs, max_episode_steps, render_mode)
 
     def robot_positions(self, observations: np.ndarray) -> np.ndarray:
-        """Where each robot is, ``(n, size) -> (n, 2)``: the point, or the arm's end effector."""
-        raise NotImplementedError
+        """Where each robot is, ``(n, size) -> (n, w)``: the point, or the arm's end effector."""
+        return self.task.robot_positions(observations)
 
     # --- VecEnv API ----------------------------------------------------------------------------
     def reset(self):
@@ -81,17 +95,17 @@ class BatchedTaskVecEnv(VecEnv):
             self._reset_robot(index, self._options[index])
         self._reset_seeds()
         self._reset_options()
-        return self._observe(self.tasks)
+        return self.task.observe(self.tasks)
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = check_actions(actions, self.num_envs, self.action_space.shape[0])
 
     def step_wait(self) -> VecEnvStepReturn:
-        transition = self._transition(self._actions)
+        transition = self.task.step(self.tasks, self._actions, self.generators)
         self.episode_steps += 1
         truncated = self.episode_steps >= self.max_episode_steps
         dones = transition.terminated | truncated
-        observations = self._observe(self.tasks)
+        observations = self.task.observe(self.tasks)
         infos: list[dict[str, Any]] = [
             {"collision": collision, "distance_to_goal": distance, "is_success": success, "TimeLimit.truncated": cut}
             for collision, distance, success, cut in zip(
@@ -102,7 +116,9 @@ class BatchedTaskVecEnv(VecEnv):
                 strict=True,
             )
         ]
-        self._after_step()
+        if self.render_mode is not None:
+            for index, position in enumerate(self.task.robot_positions(observations)):
+                self.trails[index].append(position)
         for index in np.flatnonzero(dones):
             infos[index]["terminal_observation"] = observations[index].copy()
             observations[index] = self._reset_robot(index, None)
@@ -114,7 +130,7 @@ class BatchedTaskVecEnv(VecEnv):
     def get_images(self) -> Sequence[np.ndarray | None]:
         if self.render_mode != "rgb_array":
             raise ValueError(f"get_images needs render_mode='rgb_array', the render mode is {self.render_mode!r}")
-        return [self._image(index) for index in range(self.num_envs)]
+        return [self.task.render(self.tasks, index, self.trails[index]) for index in range(self.num_envs)]
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         """Attributes shared by all robots (``render_mode``, ``config``, ``task_spec``, ...)."""
@@ -129,32 +145,19 @@ class BatchedTaskVecEnv(VecEnv):
     def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
         return [False] * len(self._get_indices(indices))
 
-    # --- helpers ---------------------------------------------------------------------------------
-    def _after_step(self) -> None:
-        """Called after every step, before finished robots are reset (for trails)."""
-
     def _reset_robot(self, index: int, options: dict[str, Any] | None) -> np.ndarray:
         """Draw robot ``index``'s next task and return its first observation ``(size,)``."""
-        task = self._sample(index, options)
+        task = self.task.sample(self.generators[index], options)
         self.tasks.set_row(index, task)
         self.episode_steps[index] = 0
-        return self._observe(task)[0]
+        observation = self.task.observe(task)
+        self.trails[index] = [self.task.robot_positions(observation)[0]] if self.render_mode is not None else []
+        return observation[0]
 
 
-def _check_num_envs(num_envs: object) -> None:
-    if not isinstance(num_envs, int) or num_envs < 1:
-        raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
-
-
-class PointReachVecEnv(BatchedTaskVecEnv):
-    """N point robots in one batch of numpy arrays.
-
-    :param num_envs: number of robots N.
-    :param variant: ``"train"`` or ``"ood"``, as for :class:`envs.PointReachEnv`.
-    :param max_episode_steps: truncation horizon; defaults to the variant's registered horizon.
-    :param render_mode: ``None`` or ``"rgb_array"``.
-    :param overrides: fields of :class:`envs.point_reach_core.PointReachConfig`.
-    """
+class PointReachVecEnv(ReachingVecEnv):
+    """N point robots: ``variant`` ``"train"`` or ``"ood"`` and ``overrides`` (fields of
+    :class:`sb3_rmp2.envs.point_reach_core.PointReachConfig`) as for :class:`sb3_rmp2.envs.PointReachEnv`."""
 
     def __init__(
         self,
@@ -164,96 +167,13 @@ class PointReachVecEnv(BatchedTaskVecEnv):
         render_mode: str | None = None,
         **overrides: Any,
     ) -> None:
-        _check_num_envs(num_envs)
-        if variant not in VARIANTS:
-            raise ValueError(f"variant must be one of {sorted(VARIANTS)}, got {variant!r}")
-        self.config = variant_config(variant, **overrides)
-        self.task_spec = self.config.task_spec
-        self.tasks = point_reach_core.Tasks.empty(num_envs, self.config.max_obstacles)
-        self.trails: list[list[np.ndarray]] = [[] for _ in range(num_envs)]
-        super().__init__(
-            num_envs,
-            point_reach.observation_space(self.config),
-            point_reach.action_space(self.config),
-            self.config.horizon,
-            max_episode_steps,
-            render_mode,
-        )
-
-    def _sample(self, index: int, options: dict[str, Any] | None):
-        task = point_reach_core.sample_task(self.generators[index], self.config)
-        if options:
-            point_reach_core.apply_reset_options(task, options, self.config)
-        self.trails[index] = [task.position[0].copy()] if self.render_mode is not None else []
-        return task
-
-    def _transition(self, actions: np.ndarray) -> Transition:
-        sampled = None
-        if self.config.collision_check == "sampled":
-            sampled = np.array([int(g.integers(self.config.substeps, size=1)[0]) for g in self.generators])
-        return point_reach_core.step_tasks(self.tasks, actions, self.config, sampled)
-
-    def _observe(self, tasks) -> np.ndarray:
-        return point_reach_core.observe(tasks)
-
-    def robot_positions(self, observations: np.ndarray) -> np.ndarray:
-        return observations[:, self.task_spec.position].astype(np.float64)
-
-    def _after_step(self) -> None:
-        if self.render_mode is not None:
-            for index in range(self.num_envs):
-                self.trails[index].append(self.tasks.position[index].copy())
-
-    def _image(self, index: int) -> np.ndarray:
-        tasks, view = self.tasks, self.config.view
-        return render_scene(
-            tasks.position[index], tasks.goal[index], tasks.centers[index], tasks.radii[index], self.trails[index], view
-        )
+        super().__init__(PointReachTask.from_arguments(variant=variant, **overrides), num_envs, max_episode_steps, render_mode)
 
 
-class PlanarArmVecEnv(BatchedTaskVecEnv):
-    """N planar arms (``sb3_rmp2/PlanarArmReach-v0``) in one batch of numpy arrays.
-
-    :param num_envs: number of arms N.
-    :param max_episode_steps: truncation horizon; defaults to the config's (100).
-    :param render_mode: ``None`` or ``"rgb_array"``.
-    :param overrides: fields of :class:`envs.planar_arm_core.PlanarArmConfig` (``n_links``, ...).
-    """
+class PlanarArmVecEnv(ReachingVecEnv):
+    """N planar arms; ``overrides``: fields of :class:`sb3_rmp2.envs.planar_arm_core.PlanarArmConfig`."""
 
     def __init__(
         self, num_envs: int, max_episode_steps: int | None = None, render_mode: str | None = None, **overrides: Any
     ) -> None:
-        _check_num_envs(num_envs)
-        unknown = set(overrides) - set(planar_arm_core.PlanarArmConfig.__dataclass_fields__)
-        if unknown:
-            raise TypeError(f"unknown PlanarArmVecEnv arguments {sorted(unknown)}; see PlanarArmConfig")
-        self.config = replace(planar_arm_core.PlanarArmConfig(), **overrides)
-        self.task_spec = self.config.task_spec
-        self.tasks = planar_arm_core.ArmTasks.empty(num_envs, self.config)
-        super().__init__(
-            num_envs,
-            planar_arm.observation_space(self.config),
-            planar_arm.action_space(self.config),
-            self.config.horizon,
-            max_episode_steps,
-            render_mode,
-        )
-
-    def _sample(self, index: int, options: dict[str, Any] | None):
-        task = planar_arm_core.sample_task(self.generators[index], self.config)
-        if options:
-            planar_arm_core.apply_reset_options(task, options, self.config)
-        return task
-
-    def _transition(self, actions: np.ndarray) -> Transition:
-        return planar_arm_core.step_tasks(self.tasks, actions, self.config)
-
-    def _observe(self, tasks) -> np.ndarray:
-        return planar_arm_core.observe(tasks)
-
-    def robot_positions(self, observations: np.ndarray) -> np.ndarray:
-        q = observations[:, self.task_spec.joint_angles].astype(np.float64)
-        return planar_arm_core.joint_positions(q, self.config.link_length)[:, -1]
-
-    def _image(self, index: int) -> np.ndarray:
-        return render_arm(self.tasks, index, self.config.link_length)
+        super().__init__(PlanarArmTask.from_arguments(**overrides), num_envs, max_episode_steps, render_mode)

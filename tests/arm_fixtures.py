@@ -7,7 +7,8 @@ import torch
 from torch import nn
 
 from sb3_rmp2 import CollisionBarrier, Damping, GoalAttractor, LearnedGoalRMP, RMPNode
-from sb3_rmp2.taskmaps import distance_to_circles, planar_arm_joint_positions, planar_arm_link_points
+from sb3_rmp2.rmp.taskmaps import distance_to_circles
+from sb3_rmp2.robots.planar_arm import planar_arm_joint_positions, planar_arm_link_points
 
 N_LINKS = 3
 FRACTIONS = (0.5, 1.0)

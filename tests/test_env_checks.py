@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import sb3_rmp2  # noqa: F401  (registers the envs)
-from envs.planar_arm_core import PlanarArmConfig
-from envs.point_reach_core import OUT_OF_DISTRIBUTION, TRAINING, PointReachConfig, sample_task
+from sb3_rmp2.envs.planar_arm_core import PlanarArmConfig
+from sb3_rmp2.envs.point_reach_core import OUT_OF_DISTRIBUTION, TRAINING, PointReachConfig, sample_task
 from sb3_rmp2.vec_env import PlanarArmVecEnv, PointReachVecEnv
 
 POINT_REACH = "sb3_rmp2/PointReach-v0"

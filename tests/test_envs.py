@@ -11,8 +11,8 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-import envs
-from envs import DEFAULT_SPEC, ENV_IDS, PointReachEnv
+import sb3_rmp2.envs
+from sb3_rmp2.envs import DEFAULT_SPEC, ENV_IDS, PointReachEnv
 from sb3_rmp2.vec_env import PointReachVecEnv
 from tests.vec_env_checks import assert_steps_equal
 
@@ -32,7 +32,7 @@ def test_both_env_checkers_pass_without_warnings(env_id, render_mode):
 def test_registration_is_idempotent_and_module_prefix_works():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        envs.register_envs()
+        sb3_rmp2.envs.register_envs()
     assert gym.make("envs:sb3_rmp2/PointReach-v0").spec.max_episode_steps == 100
     assert gym.make("sb3_rmp2:sb3_rmp2/PointReachOOD-v0").spec.max_episode_steps == 150
 
@@ -121,7 +121,7 @@ def draw_tasks(variant: str, count: int = 300):
 def test_every_task_starts_and_ends_clear_of_obstacles(variant):
     env, observations = draw_tasks(variant)
     spec = env.task_spec
-    for point in (spec.position, spec.goal):
+    for point in (spec.configuration, spec.goal):
         offsets = observations[:, None, point] - spec.obstacle_centers(observations)
         clearance = np.linalg.norm(offsets, axis=2) - spec.obstacle_radii(observations)
         real = spec.obstacle_radii(observations) > 0
@@ -136,7 +136,7 @@ def test_out_of_distribution_differs_as_documented():
     assert np.abs(train[:, spec.goal]).max() <= 5.0
     assert (np.abs(ood[:, spec.goal]).max(axis=1) >= 5.0).all() and np.abs(ood[:, spec.goal]).max() <= 8.0
     # Starts: within 0.1 of the origin for training, spread to 2 out of distribution.
-    assert np.abs(train[:, spec.position]).max() <= 0.1 and np.abs(ood[:, spec.position]).max() > 1.0
+    assert np.abs(train[:, spec.configuration]).max() <= 0.1 and np.abs(ood[:, spec.configuration]).max() > 1.0
     # Obstacles: 0 to 3 of radius 1 to 2 for training; always 3 of radius 1.5 to 2.5 out of distribution.
     train_radii, ood_radii = spec.obstacle_radii(train), spec.obstacle_radii(ood)
     assert set((train_radii > 0).sum(axis=1)) == {0, 1, 2, 3}
@@ -184,7 +184,7 @@ def test_bad_reset_options_raise(options, message):
 def test_bad_constructor_arguments_raise():
     with pytest.raises(ValueError, match="variant must be one of"):
         PointReachEnv(variant="hard")
-    with pytest.raises(TypeError, match="unknown PointReachEnv arguments"):
+    with pytest.raises(TypeError, match="unknown env arguments"):
         PointReachEnv(horizn=5)
     with pytest.raises(ValueError, match="collision_check"):
         PointReachEnv(collision_check="some")
@@ -200,7 +200,7 @@ def test_rgb_array_shows_obstacles_goal_and_robot():
     image = env.render()
     assert image.dtype == np.uint8 and image.shape == (256, 256, 3)
     colors = {tuple(pixel) for pixel in image.reshape(-1, 3)}
-    from envs.rendering import GOAL, OBSTACLE, ROBOT, TRAIL
+    from sb3_rmp2.envs.rendering import GOAL, OBSTACLE, ROBOT, TRAIL
 
     assert {GOAL, OBSTACLE, ROBOT, TRAIL} <= colors
     assert env.metadata["render_fps"] == 10

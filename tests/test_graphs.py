@@ -6,8 +6,8 @@ import pytest
 import torch
 
 from sb3_rmp2 import BACKENDS, CollisionBarrier, Damping, GoalAttractor, LearnedGoalRMP, resolve, rmp2, root_rmp
-from sb3_rmp2.closed_form import point_robot_closed_form_root
-from sb3_rmp2.graphs import point_robot_graph
+from sb3_rmp2.rmp.closed_form import point_robot_closed_form_root
+from sb3_rmp2.robots.point_reach import point_robot_graph
 
 f64 = torch.float64
 
@@ -87,7 +87,7 @@ def test_unknown_barrier_layout_raises():
 def test_saturation_keeps_the_direction_of_the_action():
     import torch as _torch
 
-    from sb3_rmp2.graphs import PointReachGraph
+    from sb3_rmp2.robots.point_reach import PointReachGraph
 
     observation = _torch.zeros(1, 15, dtype=_torch.float64)
     observation[0, 4:6] = _torch.tensor([30.0, 10.0])  # a far goal: the attractor asks for more than the box

@@ -11,8 +11,8 @@ import torch
 from stable_baselines3.common.policies import ActorCriticPolicy
 
 from sb3_rmp2 import NPG, NPG_PRESETS
-from sb3_rmp2.buffers import ValueTargetRolloutBuffer
-from sb3_rmp2.fisher import GaussianFisher, conjugate_gradient, flatten
+from sb3_rmp2.npg.buffers import ValueTargetRolloutBuffer
+from sb3_rmp2.npg.fisher import GaussianFisher, conjugate_gradient, flatten
 from sb3_rmp2.policies import RMP2Policy
 
 POINT_REACH = "sb3_rmp2/PointReach-v0"

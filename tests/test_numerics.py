@@ -7,11 +7,11 @@ import pytest
 import torch
 
 import sb3_rmp2
-from envs.spec import DEFAULT_SPEC
 from sb3_rmp2.bench.adversarial import AGREEMENT, graphs, sample_states
-from sb3_rmp2.graphs import PointReachGraph
-from sb3_rmp2.rmps import CollisionBarrier, Damping, GoalAttractor
-from sb3_rmp2.taskmaps import distance_to_circles
+from sb3_rmp2.envs.spec import DEFAULT_SPEC
+from sb3_rmp2.rmp.rmps import CollisionBarrier, Damping, GoalAttractor
+from sb3_rmp2.rmp.taskmaps import distance_to_circles
+from sb3_rmp2.robots.point_reach import PointReachGraph
 
 BACKENDS = list(sb3_rmp2.BACKENDS)
 
@@ -44,7 +44,7 @@ def test_a_robot_a_few_ulp_from_an_obstacle_centre_gets_a_finite_action(ulps, dt
     spec = DEFAULT_SPEC
     observation = torch.zeros(2, spec.size, dtype=dtype)
     centre = torch.tensor([2.5, -1.25], dtype=dtype)
-    observation[:, spec.position] = centre + ulps * torch.finfo(dtype).eps * 4 * torch.tensor([1.0, 0.0], dtype=dtype)
+    observation[:, spec.configuration] = centre + ulps * torch.finfo(dtype).eps * 4 * torch.tensor([1.0, 0.0], dtype=dtype)
     observation[:, spec.goal] = torch.tensor([4.0, 4.0], dtype=dtype)
     observation[:, spec.obstacles] = torch.tensor([2.5, -1.25, 1.0, 2.5, -1.25, 1.5, 0.0, 0.0, -1.0], dtype=dtype)
     observation[1, spec.velocity] = torch.tensor([-3.0, 0.5], dtype=dtype)
@@ -73,7 +73,7 @@ def test_resolve_changes_nothing_where_the_solve_is_regular():
         factor @ factor.transpose(1, 2) + 0.1 * torch.eye(3, dtype=torch.float64),
         torch.randn(16, 3, dtype=torch.float64),
     )
-    expected = torch.linalg.solve(metric + sb3_rmp2.solver.DEFAULT_DAMPING * torch.eye(3, dtype=torch.float64), force)
+    expected = torch.linalg.solve(metric + sb3_rmp2.rmp.solver.DEFAULT_DAMPING * torch.eye(3, dtype=torch.float64), force)
     torch.testing.assert_close(sb3_rmp2.resolve(metric, force), expected, rtol=0, atol=0)
 
 
@@ -106,7 +106,7 @@ def test_forward_backend_takes_torch_norms_with_parameter_gradients(norm, dtype)
 
 
 def test_composite_norms_equal_torch_norms_and_leave_matrix_norms_alone():
-    from sb3_rmp2.backends.composite_norms import CompositeNorms
+    from sb3_rmp2.rmp.backends.composite_norms import CompositeNorms
 
     x = torch.randn(4, 3, 5, dtype=torch.float64)
     calls = [

@@ -12,8 +12,8 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from envs.planar_arm import PlanarArmEnv, joint_positions, segment_distances
-from sb3_rmp2.taskmaps import planar_arm_joint_positions
+from sb3_rmp2.envs.planar_arm import PlanarArmEnv, joint_positions, segment_distances
+from sb3_rmp2.robots.planar_arm import planar_arm_joint_positions
 from sb3_rmp2.vec_env import PlanarArmVecEnv
 from tests.vec_env_checks import assert_steps_equal
 
@@ -44,7 +44,7 @@ def test_end_effector_jacobian_hand_values(q, expected):
 
 
 def test_control_point_margin_covers_the_link():
-    from sb3_rmp2.graphs import control_point_margin
+    from sb3_rmp2.robots.planar_arm import control_point_margin
 
     assert control_point_margin((0.25, 0.5, 0.75, 1.0), 0.25) == pytest.approx(0.03125)
     assert control_point_margin((0.5, 1.0), 0.2) == pytest.approx(0.05)
@@ -107,8 +107,8 @@ def test_reset_options_fix_the_task_and_bad_ones_raise():
     env = PlanarArmEnv()
     observation, _ = env.reset(seed=0, options=dict(q=[4.0, 0.0, -4.0], qd=[1.0, 0.0, 0.5], goal=[0.1, 0.2]))
     spec = env.task_spec
-    np.testing.assert_allclose(observation[spec.joint_angles], [4.0 - 2 * np.pi, 0.0, 2 * np.pi - 4.0], rtol=1e-6)
-    np.testing.assert_allclose(observation[spec.joint_velocities], [1.0, 0.0, 0.5])
+    np.testing.assert_allclose(observation[spec.configuration], [4.0 - 2 * np.pi, 0.0, 2 * np.pi - 4.0], rtol=1e-6)
+    np.testing.assert_allclose(observation[spec.velocity], [1.0, 0.0, 0.5])
     np.testing.assert_allclose(observation[spec.goal], [0.1, 0.2], rtol=1e-6)
     bad = [
         ({"qd": [2.0, 0.0, 0.5]}, r"'qd' must be 3 finite numbers in \[-1, 1\] \(the observation box\)"),
@@ -137,16 +137,16 @@ def test_joint_speed_is_capped_and_bad_actions_raise():
     env.reset(seed=0)
     for _ in range(5):
         observation, *_ = env.step(np.ones(3))
-    assert np.abs(observation[env.task_spec.joint_velocities]).max() <= 1.0 + 1e-6
+    assert np.abs(observation[env.task_spec.velocity]).max() <= 1.0 + 1e-6
     for action in (np.zeros(2), np.array([np.nan, 0, 0]), "up"):
         with pytest.raises(ValueError, match="action must"):
             env.step(action)
-    with pytest.raises(TypeError, match="unknown PlanarArmEnv arguments"):
+    with pytest.raises(TypeError, match="unknown env arguments"):
         PlanarArmEnv(links=3)
 
 
 def test_rgb_array_shows_obstacles_goal_links_and_end_effector():
-    from envs.rendering import GOAL, OBSTACLE, ROBOT, TRAIL
+    from sb3_rmp2.envs.rendering import GOAL, OBSTACLE, ROBOT, TRAIL
 
     env = gym.make(ARM_ID, render_mode="rgb_array")
     env.reset(seed=0, options=dict(q=[0.0, 0.0, 0.0], goal=[0.0, 0.5], obstacles=[[-0.5, -0.5, 0.1]]))
@@ -178,7 +178,7 @@ def test_vector_env_equals_single_envs_step_by_step(overrides):
 def test_vector_env_bad_input_and_rendering():
     with pytest.raises(ValueError, match="num_envs must be a positive int"):
         PlanarArmVecEnv(0)
-    with pytest.raises(TypeError, match="unknown PlanarArmVecEnv arguments"):
+    with pytest.raises(TypeError, match="unknown env arguments"):
         PlanarArmVecEnv(2, links=3)
     vec_env = PlanarArmVecEnv(2, render_mode="rgb_array")
     vec_env.reset()
@@ -196,7 +196,7 @@ def arm_observations(count: int, **overrides) -> torch.Tensor:
 
 def test_arm_graph_through_rmp2_equals_direct():
     from sb3_rmp2 import root_rmp
-    from sb3_rmp2.graphs import PlanarArmGraph
+    from sb3_rmp2.robots.planar_arm import PlanarArmGraph
 
     torch.manual_seed(0)
     graph = PlanarArmGraph().double()
@@ -213,7 +213,7 @@ def test_arm_graph_through_rmp2_equals_direct():
 def test_rmp2_policy_trains_on_the_arm_with_another_graph():
     from stable_baselines3 import PPO
 
-    from sb3_rmp2.graphs import PlanarArmGraph
+    from sb3_rmp2.robots.planar_arm import PlanarArmGraph
 
     model = PPO(
         "RMP2Policy", ARM_ID, n_steps=32, batch_size=16, n_epochs=1, seed=0, policy_kwargs=dict(graph_class=PlanarArmGraph)
@@ -224,7 +224,7 @@ def test_rmp2_policy_trains_on_the_arm_with_another_graph():
 
 
 def test_arm_graph_leaves_and_bad_arguments():
-    from sb3_rmp2.graphs import PlanarArmGraph
+    from sb3_rmp2.robots.planar_arm import PlanarArmGraph
 
     observation = arm_observations(2)
     assert len(PlanarArmGraph().build(observation)[3]) == 4  # goal, barriers, damping, velocity cap

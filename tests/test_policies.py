@@ -13,10 +13,10 @@ from stable_baselines3 import A2C, PPO
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
-from envs import DEFAULT_SPEC
 from sb3_rmp2 import MLP_BASELINE_KWARGS, register_policy_aliases
-from sb3_rmp2.graphs import PointReachGraph
+from sb3_rmp2.envs import DEFAULT_SPEC
 from sb3_rmp2.policies import RMP2Policy
+from sb3_rmp2.robots.point_reach import PointReachGraph
 from sb3_rmp2.vec_env import PointReachVecEnv
 
 ENV_ID = "sb3_rmp2/PointReach-v0"
@@ -136,7 +136,7 @@ def test_nan_observations_raise_and_inside_obstacle_is_finite():
         model.predict(bad, deterministic=True)
     inside = obs.copy()
     inside[:, DEFAULT_SPEC.obstacles] = [0.0, 0.0, 1.5, 0.3, 0.0, 1.0, 0.0, 0.0, -1.0]
-    inside[:, DEFAULT_SPEC.position] = [0.05, 0.0]
+    inside[:, DEFAULT_SPEC.configuration] = [0.05, 0.0]
     inside[:, DEFAULT_SPEC.velocity] = [-5.0, 0.0]
     with torch.no_grad():
         mean = model.policy.graph(torch.as_tensor(inside))
@@ -161,14 +161,27 @@ def test_state_dependent_exploration_is_refused():
         PPO("RMP2Policy", ENV_ID, use_sde=True, **SMALL[PPO])
 
 
-def test_wrong_observation_space_raises():
-    with pytest.raises(ValueError, match="reads observations of size 15"):
+def test_an_env_without_a_spec_raises_and_says_what_to_pass():
+    with pytest.raises(ValueError, match=r"carries none.*policy_kwargs=dict\(graph_class="):
         PPO("RMP2Policy", "Pendulum-v1", **SMALL[PPO])
 
 
-def test_a_graph_that_does_not_fit_names_the_graph_that_would():
-    with pytest.raises(ValueError, match=r"reads observations of size 15.*graph_class=PlanarArmGraph"):
-        PPO("RMP2Policy", "sb3_rmp2/PlanarArmReach-v0", n_steps=8)
+def test_a_graph_class_that_does_not_fit_the_spaces_raises():
+    with pytest.raises(ValueError, match="reads observations of size 15"):
+        PPO("RMP2Policy", "Pendulum-v1", policy_kwargs=dict(graph_class=PointReachGraph), **SMALL[PPO])
+
+
+def test_the_registry_picks_each_robots_graph_and_named_configuration():
+    from sb3_rmp2.robots import PlanarArmGraph
+
+    arm = PPO("RMP2Policy", "sb3_rmp2/PlanarArmReach-v0", n_steps=8, batch_size=8)
+    assert type(arm.policy.graph) is PlanarArmGraph and arm.policy.graph.spec.n_links == 3
+    two_links = gym.make("sb3_rmp2/PlanarArmReach-v0", n_links=2)
+    assert PPO("RMP2Policy", two_links, n_steps=8, batch_size=8).policy.graph.spec.n_links == 2
+    residual = PPO("RMP2Policy", ENV_ID, policy_kwargs=dict(graph="residual"), **SMALL[PPO])
+    assert type(residual.policy.graph.goal_rmp).__name__ == "ResidualGoalRMP"
+    with pytest.raises(ValueError, match=r"graph must be one of \['attractor', 'paper', 'residual'\]"):
+        PPO("RMP2Policy", ENV_ID, policy_kwargs=dict(graph="fast"), **SMALL[PPO])
 
 
 def test_neural_net_baseline_configuration():
@@ -179,8 +192,8 @@ def test_neural_net_baseline_configuration():
 
 
 def test_compile_needs_the_forward_backend():
-    with pytest.raises(ValueError, match="compile=True needs backend='forward'"):
-        PointReachGraph(compile=True)
+    with pytest.raises(ValueError, match="compile_solve=True needs backend='forward'"):
+        PointReachGraph(compile_solve=True)
 
 
 def test_compile_failure_falls_back_to_eager_with_a_warning(monkeypatch):
@@ -192,12 +205,12 @@ def test_compile_failure_falls_back_to_eager_with_a_warning(monkeypatch):
 
     monkeypatch.setattr(torch, "compile", broken_compile)
     torch.manual_seed(0)
-    graph = PointReachGraph(backend="forward", compile=True)
+    graph = PointReachGraph(backend="forward", compile_solve=True)
     obs = torch.as_tensor(observations(3))
     with pytest.warns(UserWarning, match="torch.compile failed"):
         action = graph(obs)
     torch.testing.assert_close(action, graph.solve(obs))
-    assert graph.compile is False and graph(obs).shape == (3, 2)
+    assert graph.compile_solve is False and graph(obs).shape == (3, 2)
 
 
 @pytest.mark.parametrize("failing_call", [2, 3])
@@ -215,7 +228,7 @@ def test_a_compile_failure_on_a_later_call_warns_and_falls_back(monkeypatch, fai
 
     monkeypatch.setattr(torch, "compile", compile_that_fails_later)
     torch.manual_seed(0)
-    graph = PointReachGraph(backend="forward", compile=True)
+    graph = PointReachGraph(backend="forward", compile_solve=True)
     obs = torch.as_tensor(observations(4))
     with torch.no_grad():
         graph(obs)
@@ -226,13 +239,13 @@ def test_a_compile_failure_on_a_later_call_warns_and_falls_back(monkeypatch, fai
         else:
             action = graph(obs[:call])
         torch.testing.assert_close(action, graph.solve(obs[:call]))
-    assert graph.compile is False and len(calls) == failing_call
+    assert graph.compile_solve is False and len(calls) == failing_call
 
 
 @pytest.mark.slow
 def test_compiled_graph_equals_eager_and_reports_compile_time():
     torch.manual_seed(0)
-    graph = PointReachGraph(backend="forward", compile=True)
+    graph = PointReachGraph(backend="forward", compile_solve=True)
     obs = torch.as_tensor(observations(5))
     with torch.no_grad():
         compiled = graph(obs)

@@ -8,7 +8,8 @@ import pytest
 import torch
 from stable_baselines3 import PPO
 
-from sb3_rmp2.graphs import POINT_REACH_GRAPHS, PlanarArmGraph
+from sb3_rmp2.robots.planar_arm import PlanarArmGraph
+from sb3_rmp2.robots.point_reach import POINT_REACH_GRAPHS
 from sb3_rmp2.vec_env import PlanarArmVecEnv, PointReachVecEnv
 
 EPISODES = 100

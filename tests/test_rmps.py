@@ -181,7 +181,7 @@ def test_metric_offset_and_output_scale_shape_the_initial_metric():
 
 
 def test_residual_goal_rmp_starts_at_its_prior_and_its_residual_gets_gradients():
-    from sb3_rmp2.rmps import ResidualGoalRMP
+    from sb3_rmp2.rmp.rmps import ResidualGoalRMP
 
     torch.manual_seed(0)
     x, xd, goal = torch.randn(8, 2, dtype=torch.float64), torch.randn(8, 2, dtype=torch.float64), torch.randn(8, 2)

@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from sb3_rmp2 import BACKENDS, Damping, LearnedGoalRMP, resolve, rmp2, rmpflow, root_rmp
-from sb3_rmp2.rmpflow import rmpflow_root_rmp
+from sb3_rmp2.rmp.rmpflow import rmpflow_root_rmp
 from tests.arm_fixtures import ArmProblem, arm_state
 
 FAST_BACKENDS = ["reverse", "forward"]

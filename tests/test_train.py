@@ -11,6 +11,8 @@ from sb3_rmp2 import NPG, cli, training
 from sb3_rmp2.callbacks import atomic_save
 from sb3_rmp2.plots import read_progress
 
+ARM_ID = "sb3_rmp2/PlanarArmReach-v0"
+
 TINY = ["--n-envs", "4", "--eval-episodes", "4", "--no-progress-bar", "--checkpoint-every", "1"]
 
 
@@ -54,7 +56,7 @@ def test_the_arm_trains_evaluates_and_plots(tmp_path, policy):
 
 
 def test_env_kwargs_reach_the_training_env_only(tmp_path):
-    config = cli.config_from_argv(["--env", training.ARM_ID, "--env-kwargs", '{"collision_penalty": 10}', "--n-envs", "2"])
+    config = cli.config_from_argv(["--env", ARM_ID, "--env-kwargs", '{"collision_penalty": 10}', "--n-envs", "2"])
     env = training.make_env(config, seed=0)
     assert env.get_attr("config")[0].collision_penalty == 10
     assert (
@@ -121,7 +123,7 @@ def test_a_damaged_checkpoint_is_reported_with_its_path_and_nothing_is_renamed(t
 
 
 @pytest.mark.parametrize(
-    ("env_id", "env_kwargs"), [("sb3_rmp2/PointReach-v0", '{"max_obstacles": 2}'), (training.ARM_ID, '{"n_links": 2}')]
+    ("env_id", "env_kwargs"), [("sb3_rmp2/PointReach-v0", '{"max_obstacles": 2}'), (ARM_ID, '{"n_links": 2}')]
 )
 def test_env_kwargs_that_change_the_observation_layout_train_and_evaluate(tmp_path, env_id, env_kwargs):
     (summary,) = cli.main(
@@ -216,7 +218,6 @@ def test_plot_command_writes_learning_curves(tmp_path, monkeypatch):
         (["train", "--iterations", "0"], "--iterations must be >= 1"),
         (["train", "--preset", "fast"], "argument --preset: invalid choice"),
         (["train", "--resume", "--overwrite"], "--resume and --overwrite exclude each other"),
-        (["train", "--env", "sb3_rmp2/PlanarArmReach-v0", "--compile"], "--compile is implemented for the point-reach"),
         (["train", "--env-kwargs", "{penalty: 1}"], "--env-kwargs must be a JSON object"),
         (["train", "--env-kwargs", "[1]"], "--env-kwargs must be a JSON object"),
         (["evaluate", "missing/model.zip"], "no model at"),
@@ -248,7 +249,7 @@ def test_paper_preset_sets_defaults_that_explicit_options_override():
     assert cli.config_from_argv([]).iterations == 30
 
 
-@pytest.mark.parametrize(("env_id", "evaluations"), [("sb3_rmp2/PointReach-v0", {"train", "ood"}), (training.ARM_ID, {"arm"})])
+@pytest.mark.parametrize(("env_id", "evaluations"), [("sb3_rmp2/PointReach-v0", {"train", "ood"}), (ARM_ID, {"arm"})])
 def test_experiment_runs_every_configuration(tmp_path, env_id, evaluations):
     table = cli.main(["experiment", "--env", env_id, "--iterations", "1", "--out", str(tmp_path), *TINY])
     assert set(table) == {"npg-rmp2", "npg-nn", "ppo-rmp2", "ppo-nn"}

@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from envs.spec import DEFAULT_SPEC, PLACEHOLDER_RADIUS
-from sb3_rmp2.graphs import PointReachGraph
+from sb3_rmp2.envs.spec import DEFAULT_SPEC, PLACEHOLDER_RADIUS
+from sb3_rmp2.robots.point_reach import PointReachGraph
 
 CASES = ("inside", "near_centre", "boundary", "coincident", "box", "large")
 WEIGHT_SCALES = (1.0, 10.0, 100.0)
@@ -86,7 +86,7 @@ def sample_states(case: str, n: int, rng: np.random.Generator) -> np.ndarray:
         radii = np.where(radii > 0, rng.uniform(1e-3, 1.0, radii.shape) * scale, PLACEHOLDER_RADIUS)
     else:
         raise ValueError(f"case must be one of {CASES}, got {case!r}")
-    observation[:, spec.position] = position
+    observation[:, spec.configuration] = position
     observation[:, spec.velocity] = velocity
     observation[:, spec.goal] = goal
     obstacles = np.concatenate([centers, radii[:, :, None]], axis=2).reshape(n, -1)

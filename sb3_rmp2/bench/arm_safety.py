@@ -15,7 +15,7 @@ import argparse
 import numpy as np
 import torch
 
-from sb3_rmp2.graphs import PlanarArmGraph
+from sb3_rmp2.robots.planar_arm import PlanarArmGraph
 from sb3_rmp2.vec_env import PlanarArmVecEnv
 
 VARIANTS = {

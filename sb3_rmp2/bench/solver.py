@@ -16,12 +16,13 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from sb3_rmp2.closed_form import point_robot_closed_form_root
-from sb3_rmp2.graphs import planar_arm_graph, point_robot_graph
-from sb3_rmp2.rmpflow import RMPNode, rmpflow
-from sb3_rmp2.rmps import CollisionBarrier, Damping, LearnedGoalRMP, MaskedRMP
-from sb3_rmp2.solver import resolve, rmp2
-from sb3_rmp2.taskmaps import distance_to_circles
+from sb3_rmp2.rmp.closed_form import point_robot_closed_form_root
+from sb3_rmp2.rmp.rmpflow import RMPNode, rmpflow
+from sb3_rmp2.rmp.rmps import CollisionBarrier, Damping, LearnedGoalRMP, MaskedRMP
+from sb3_rmp2.rmp.solver import resolve, rmp2
+from sb3_rmp2.rmp.taskmaps import distance_to_circles
+from sb3_rmp2.robots.planar_arm import planar_arm_graph
+from sb3_rmp2.robots.point_reach import point_robot_graph
 
 
 def median_seconds(function: Callable[[], object], repeats: int, budget: float = 2.0) -> float:
@@ -204,7 +205,7 @@ def leaf_scaling(counts, batch, repeats) -> dict:
 
 
 def arm_tree(goal_rmp, lengths, goal, centers, radii, active, fractions, barrier, damping) -> RMPNode:
-    from sb3_rmp2.taskmaps import planar_arm_joint_positions, planar_arm_link_points
+    from sb3_rmp2.robots.planar_arm import planar_arm_joint_positions, planar_arm_link_points
 
     root = RMPNode("q")
     joints = root.add_child("joints", lambda q: planar_arm_joint_positions(q, lengths).reshape(q.shape[0], -1))

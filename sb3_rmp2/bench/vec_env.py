@@ -13,7 +13,7 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-import envs  # noqa: F401  (registers the envs)
+import sb3_rmp2.envs  # noqa: F401  (registers the envs)
 from sb3_rmp2.vec_env import PointReachVecEnv
 
 

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-from sb3_rmp2.contract import LeafRMP
+from sb3_rmp2.rmp.contract import LeafRMP
 
 __all__ = [
     "CollisionBarrier",
@@ -191,6 +191,11 @@ class GoalAttractor(nn.Module):
         metric = weight.unsqueeze(-1) * torch.eye(x.shape[1], dtype=x.dtype, device=x.device)
         return metric, -pull - self.eta * weight * xd - curvature
 
+    def bind(self, goal: torch.Tensor) -> LeafRMP:
+        """The leaf RMP on the position ``y`` for goals ``(B, m)``: this attractor on ``y - g``
+        (the offset's Jacobian is the identity, so the same leaf on ``y``)."""
+        return lambda y, yd: self(y - goal, yd)
+
 
 def _mlp(in_features: int, hidden_sizes: Sequence[int], out_features: int, activation: type[nn.Module]) -> nn.Sequential:
     layers: list[nn.Module] = []
@@ -280,6 +285,10 @@ class LearnedGoalRMP(nn.Module):
         """
         metric, acceleration = self.metric_and_acceleration(x, xd, goal)
         return metric, torch.einsum("bmn,bn->bm", metric, acceleration)
+
+    def bind(self, goal: torch.Tensor) -> LeafRMP:
+        """The leaf RMP on the position ``x`` for goals ``(B, context_dim)``: the paper's inputs."""
+        return lambda x, xd: self(x, xd, goal)
 
     def metric_and_acceleration(
         self, x: torch.Tensor, xd: torch.Tensor, goal: torch.Tensor | None = None

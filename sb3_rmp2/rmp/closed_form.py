@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import torch
 
-from sb3_rmp2.rmps import CollisionBarrier, Damping, LearnedGoalRMP
-from sb3_rmp2.taskmaps import safe_norm
+from sb3_rmp2.rmp.rmps import CollisionBarrier, Damping, LearnedGoalRMP
+from sb3_rmp2.rmp.taskmaps import safe_norm
 
 __all__ = ["point_robot_closed_form_root"]
 
@@ -25,7 +25,7 @@ def point_robot_closed_form_root(
     barrier: CollisionBarrier,
     damping: Damping,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Root RMP ``(M_r (B, 2, 2), f_r (B, 2))`` of :func:`sb3_rmp2.graphs.point_robot_graph`.
+    """Root RMP ``(M_r (B, 2, 2), f_r (B, 2))`` of :func:`sb3_rmp2.robots.point_reach.point_robot_graph`.
 
     Goal and damping leaves have the identity Jacobian and no curvature. Distance ``k``,
     ``z_k = |q - o_k| - r_k``, has Jacobian ``u_k^T`` (``u_k`` the unit vector from the centre) and

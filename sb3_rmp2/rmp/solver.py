@@ -19,8 +19,8 @@ from collections.abc import Callable, Sequence
 
 import torch
 
-from sb3_rmp2.backends import direct_root_rmp, forward_root_rmp, reverse_root_rmp
-from sb3_rmp2.contract import LeafRMP, TaskMap, check_state
+from sb3_rmp2.rmp.backends import direct_root_rmp, forward_root_rmp, reverse_root_rmp
+from sb3_rmp2.rmp.contract import LeafRMP, TaskMap, check_state
 
 __all__ = ["BACKENDS", "DEFAULT_DAMPING", "resolve", "rmp2", "root_rmp"]
 

@@ -15,8 +15,8 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.utils import explained_variance
 from torch.nn import functional as F
 
-from sb3_rmp2.buffers import ValueTargetRolloutBuffer
-from sb3_rmp2.fisher import JVP_MODES, GaussianFisher, conjugate_gradient, flatten, unflatten_like
+from sb3_rmp2.npg.buffers import ValueTargetRolloutBuffer
+from sb3_rmp2.npg.fisher import JVP_MODES, GaussianFisher, conjugate_gradient, flatten, unflatten_like
 from sb3_rmp2.policies import MLP_BASELINE_KWARGS, RMP2Policy
 
 __all__ = ["NPG", "NPG_PRESETS", "STEP_SIZE_MODES"]
@@ -35,7 +35,7 @@ class NPG(OnPolicyAlgorithm):
 
     Each iteration: roll out, compute GAE advantages, take the policy-gradient ``g`` of the
     surrogate ``E[ratio * A]``, solve ``F x = g`` by conjugate gradient with Fisher-vector
-    products of the Gaussian policy (:class:`sb3_rmp2.fisher.GaussianFisher`; mean and log-std
+    products of the Gaussian policy (:class:`sb3_rmp2.npg.fisher.GaussianFisher`; mean and log-std
     both move), step, then fit the value function on the value targets.
 
     Step sizes (``step_size_mode``):
@@ -65,7 +65,7 @@ class NPG(OnPolicyAlgorithm):
     :param gradient_snr_chunks: if >= 2, log ``train/gradient_snr``, the policy gradient's
         signal-to-noise ratio estimated from this many chunks of the batch (costs as many extra
         backward passes); 0: off.
-    :param fisher_jvp: how ``J v`` is taken, one of :data:`sb3_rmp2.fisher.JVP_MODES`.
+    :param fisher_jvp: how ``J v`` is taken, one of :data:`sb3_rmp2.npg.fisher.JVP_MODES`.
     :param fisher_batch_size: observations used for Fisher-vector products (``None``: all).
     :param n_critic_updates: epochs of the value-function fit per iteration.
     :param normalize_advantage: normalise advantages per batch.

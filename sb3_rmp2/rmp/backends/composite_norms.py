@@ -8,7 +8,7 @@ backend does exactly that, so under :class:`CompositeNorms` these calls are comp
 elementary ops instead, which every AD mode composes. Matrix norms other than Frobenius pass
 through unchanged.
 
-The 2-norm is ``sqrt(max(sum x^2, tiny))``, like :func:`sb3_rmp2.taskmaps.safe_norm`: equal to
+The 2-norm is ``sqrt(max(sum x^2, tiny))``, like :func:`sb3_rmp2.rmp.taskmaps.safe_norm`: equal to
 the norm wherever ``|x|^2`` exceeds the dtype's smallest normal number, with a zero (not NaN)
 gradient at ``x = 0``, as torch's own norm has.
 """

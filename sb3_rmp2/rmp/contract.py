@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from typing import Protocol, runtime_checkable
 
 import torch
 
 __all__ = [
+    "GoalRMP",
     "LeafRMP",
     "TaskMap",
     "check_leaf_outputs",
@@ -21,6 +23,17 @@ TaskMap = Callable[[torch.Tensor], Sequence[torch.Tensor]]
 
 LeafRMP = Callable[[torch.Tensor, torch.Tensor], tuple[torch.Tensor, torch.Tensor]]
 """``(x (B, m), xd (B, m)) -> (M (B, m, m), f (B, m))``, natural form."""
+
+
+@runtime_checkable
+class GoalRMP(Protocol):
+    """A leaf RMP that needs per-sample context (the goal) besides ``x`` and ``xd``.
+
+    ``bind(goal (B, m))`` returns the plain :data:`LeafRMP` for that batch of goals, so a graph
+    treats every goal RMP alike (the attractor works on ``x - g``, a learned one reads ``g``).
+    """
+
+    def bind(self, goal: torch.Tensor) -> LeafRMP: ...
 
 
 def check_state(q: torch.Tensor, qd: torch.Tensor) -> None:

@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 
 import torch
 
-from sb3_rmp2.backends.direct import explicit_jacobian
-from sb3_rmp2.contract import LeafRMP, check_leaf_outputs, check_state
-from sb3_rmp2.solver import DEFAULT_DAMPING, resolve
+from sb3_rmp2.rmp.backends.direct import explicit_jacobian
+from sb3_rmp2.rmp.contract import LeafRMP, check_leaf_outputs, check_state
+from sb3_rmp2.rmp.solver import DEFAULT_DAMPING, resolve
 
 __all__ = ["RMPNode", "rmpflow", "rmpflow_root_rmp"]
 

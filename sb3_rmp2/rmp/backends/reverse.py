@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import torch
 
-from sb3_rmp2.contract import LeafRMP, TaskMap, check_task_map_outputs, evaluate_leaves
+from sb3_rmp2.rmp.contract import LeafRMP, TaskMap, check_task_map_outputs, evaluate_leaves
 
 __all__ = ["gradient_or_zeros", "reverse_jvp", "reverse_root_rmp"]
 

@@ -10,9 +10,9 @@ from collections.abc import Sequence
 
 import torch
 
-from sb3_rmp2.backends.assemble import pullback_explicit
-from sb3_rmp2.backends.reverse import gradient_or_zeros
-from sb3_rmp2.contract import LeafRMP, TaskMap, check_task_map_outputs, evaluate_leaves
+from sb3_rmp2.rmp.backends.assemble import pullback_explicit
+from sb3_rmp2.rmp.backends.reverse import gradient_or_zeros
+from sb3_rmp2.rmp.contract import LeafRMP, TaskMap, check_task_map_outputs, evaluate_leaves
 
 __all__ = ["direct_root_rmp", "explicit_jacobian"]
 

@@ -8,9 +8,9 @@ from collections.abc import Sequence
 import torch
 from torch.func import jvp, vmap
 
-from sb3_rmp2.backends.assemble import pullback_explicit
-from sb3_rmp2.backends.composite_norms import CompositeNorms
-from sb3_rmp2.contract import LeafRMP, TaskMap, check_task_map_outputs, evaluate_leaves
+from sb3_rmp2.rmp.backends.assemble import pullback_explicit
+from sb3_rmp2.rmp.backends.composite_norms import CompositeNorms
+from sb3_rmp2.rmp.contract import LeafRMP, TaskMap, check_task_map_outputs, evaluate_leaves
 
 __all__ = ["forward_root_rmp"]
 
@@ -30,7 +30,7 @@ def forward_root_rmp(
     Jacobians from ``d`` jvps along the basis vectors, vectorised with ``vmap``. No backward pass
     is taken, which is what ``torch.compile`` needs; the results remain differentiable by ordinary
     autograd with respect to parameters. Norms in the task map are evaluated by
-    :class:`~sb3_rmp2.backends.composite_norms.CompositeNorms` (torch's fused norm kernels fail
+    :class:`~sb3_rmp2.rmp.backends.composite_norms.CompositeNorms` (torch's fused norm kernels fail
     under this nesting when parameters need gradients).
     """
     batch, dim = q.shape

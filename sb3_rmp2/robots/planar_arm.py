@@ -1,0 +1,208 @@
+"""The planar N-link arm (``sb3_rmp2/PlanarArmReach-v0``): kinematics, task map, leaf RMPs, graph.
+
+The task map is a DAG: the forward kinematics (:func:`planar_arm_joint_positions`) are computed
+once and shared by the end-effector leaf and every control point on the links.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import torch
+from torch import nn
+
+from sb3_rmp2.envs.spec import PlanarArmSpec
+from sb3_rmp2.rmp.contract import GoalRMP, LeafRMP, TaskMap
+from sb3_rmp2.rmp.graph import RMPGraph
+from sb3_rmp2.rmp.rmps import CollisionBarrier, Damping, MaskedRMP, VelocityCap
+from sb3_rmp2.rmp.taskmaps import distance_to_circles
+from sb3_rmp2.robots.reaching import check_reaching_observation, make_leaf_rmps
+from sb3_rmp2.robots.registry import Robot, register_robot
+
+__all__ = [
+    "ARM_TUNED_ATTRACTOR",
+    "PLANAR_ARM_GRAPHS",
+    "PlanarArmGraph",
+    "control_point_margin",
+    "planar_arm_graph",
+    "planar_arm_joint_positions",
+    "planar_arm_link_points",
+]
+
+
+def planar_arm_joint_positions(q: torch.Tensor, link_lengths: torch.Tensor) -> torch.Tensor:
+    """Forward kinematics of a planar serial arm with revolute joints, base at the origin.
+
+    :param q: joint angles ``(B, n)``, each relative to the previous link.
+    :param link_lengths: ``(n,)``.
+    :return: positions of the base, every joint and the end effector, ``(B, n + 1, 2)``.
+    """
+    angles = torch.cumsum(q, dim=1)
+    steps = link_lengths.unsqueeze(-1) * torch.stack((torch.cos(angles), torch.sin(angles)), dim=-1)  # (B, n, 2)
+    base = torch.zeros_like(steps[:, :1])
+    return torch.cat((base, torch.cumsum(steps, dim=1)), dim=1)
+
+
+def planar_arm_link_points(joint_positions: torch.Tensor, fractions: torch.Tensor) -> torch.Tensor:
+    """Control points along each link, interpolated between its two joints.
+
+    :param joint_positions: ``(B, n + 1, 2)`` from :func:`planar_arm_joint_positions`.
+    :param fractions: ``(P,)`` positions along a link, 0 at its start and 1 at its end.
+    :return: ``(B, n * P, 2)``, link by link.
+    """
+    start = joint_positions[:, :-1].unsqueeze(2)  # (B, n, 1, 2)
+    end = joint_positions[:, 1:].unsqueeze(2)
+    points = start + fractions.view(1, 1, -1, 1) * (end - start)  # (B, n, P, 2)
+    return points.reshape(points.shape[0], -1, 2)
+
+
+ARM_TUNED_ATTRACTOR = dict(gain=10.0, alpha=10.0, eta=10.0, w_u=100.0, w_l=100.0)
+"""RMPflow's attractor at the planar arm's end effector, tuned on validation tasks (docs/learning.md):
+a constant metric of 100, so the goal outweighs the joint-space damping and velocity cap
+(the default's metric 1–10 leaves the end effector 0.16 m short on average), stiffness
+``gain * alpha = 100`` and damping ``eta = 10``."""
+
+PLANAR_ARM_GRAPHS: dict[str, dict] = {
+    "paper": {},
+    "residual": dict(goal_rmp="residual", goal_rmp_kwargs=dict(prior_kwargs=ARM_TUNED_ATTRACTOR)),
+    "attractor": dict(goal_rmp="attractor", goal_rmp_kwargs=ARM_TUNED_ATTRACTOR),
+}
+"""``PlanarArmGraph`` arguments by name: the paper-style learned goal RMP at the end effector, a
+learned residual on :data:`ARM_TUNED_ATTRACTOR`, or that attractor alone (barriers, damping and
+velocity cap as in :class:`PlanarArmGraph`)."""
+
+
+def planar_arm_graph(
+    goal_rmp: GoalRMP,
+    link_lengths: torch.Tensor,
+    goal: torch.Tensor,
+    centers: torch.Tensor,
+    radii: torch.Tensor,
+    active: torch.Tensor,
+    barrier: CollisionBarrier,
+    damping: Damping,
+    fractions: torch.Tensor,
+    velocity_cap: VelocityCap | None = None,
+    barrier_margin: float = 0.0,
+) -> tuple[TaskMap, list[LeafRMP]]:
+    """Task map and leaf RMPs of a planar N-link arm reaching among circular obstacles.
+
+    The task map is a DAG: the forward kinematics are computed once and shared by the
+    end-effector leaf and every control point. Leaves: the goal RMP on the end effector, one
+    barrier leaf on the distances of all ``N * P`` control points to all ``K`` obstacles (each
+    obstacle grown by ``barrier_margin``), damping in joint space, and optionally a velocity cap
+    in joint space.
+
+    :param link_lengths: ``(N,)``. :param goal: ``(B, 2)``. :param centers: ``(B, K, 2)``.
+    :param radii: ``(B, K)``. :param active: ``(B, K)`` bool.
+    :param fractions: ``(P,)`` control-point positions along each link.
+    :param velocity_cap: a joint-space leaf such as :class:`VelocityCap`, or ``None``.
+    :param barrier_margin: added to every radius the barriers see, see :func:`control_point_margin`.
+    """
+    point_active = active.unsqueeze(1).expand(-1, len(link_lengths) * len(fractions), -1).reshape(active.shape[0], -1)
+    grown = radii + barrier_margin
+
+    def task_map(q: torch.Tensor) -> list[torch.Tensor]:
+        joints = planar_arm_joint_positions(q, link_lengths)
+        points = planar_arm_link_points(joints, fractions)
+        distances = distance_to_circles(points, centers, grown)  # (B, N * P, K)
+        outputs = [joints[:, -1], distances.reshape(q.shape[0], -1), q]
+        return outputs if velocity_cap is None else [*outputs, q]
+
+    leaves = [goal_rmp.bind(goal), MaskedRMP(barrier, point_active), damping]
+    return task_map, leaves if velocity_cap is None else [*leaves, velocity_cap]
+
+
+def control_point_margin(fractions: tuple[float, ...], link_length: float) -> float:
+    """Half the largest gap between neighbouring control points on a link, in metres.
+
+    Every point of a link lies within this distance of a control point or of the link's start
+    joint (the previous link's end point, or the fixed base), so control points kept
+    ``margin`` outside an obstacle keep the whole link segment out of it: the barrier sees radii
+    grown by this margin. ``fractions`` must include 1 (the joint ending the link).
+    """
+    stops = sorted({0.0, *fractions})
+    if stops[-1] != 1.0 or stops[0] < 0.0:
+        raise ValueError(f"fractions must lie in [0, 1] and include 1.0 (the link's end), got {fractions}")
+    return 0.5 * link_length * max(b - a for a, b in itertools.pairwise(stops))
+
+
+class PlanarArmGraph(RMPGraph):
+    """RMP² policy of the planar arm (``sb3_rmp2/PlanarArmReach-v0``): the same policy class, another graph.
+
+    Leaves (:func:`planar_arm_graph`): the goal RMP at the end effector (learned by default), a
+    barrier on the distance of every control point to every obstacle (radii grown by
+    :func:`control_point_margin`, so the barrier protects the whole link, not only its control
+    points), damping and a :class:`VelocityCap` at the env's joint speed limit in joint space.
+
+    :param spec: the env's :class:`sb3_rmp2.envs.planar_arm.PlanarArmSpec`.
+    :param fractions: control points along each link (0 = its joint, 1 = its end; must include 1).
+    :param goal_rmp: ``"learned"``, ``"residual"``, ``"attractor"``, a goal RMP class or instance.
+    :param goal_rmp_kwargs: arguments of the goal RMP.
+    :param barrier_kwargs: arguments of :class:`CollisionBarrier`.
+    :param damping_kwargs: arguments of :class:`Damping`.
+    :param barrier_margin: added to the radii the barriers see; ``None``: :func:`control_point_margin`.
+    :param velocity_cap: include the :class:`VelocityCap` leaf.
+    :param velocity_cap_kwargs: its arguments (``max_speed`` defaults to the spec's ``max_joint_speed``).
+    :param backend: solver backend. :param max_action: see :class:`RMPGraph`.
+    :param compile_solve: see :class:`RMPGraph`. :param solve_in_float64: see :class:`RMPGraph`.
+    """
+
+    def __init__(
+        self,
+        spec: PlanarArmSpec | None = None,
+        fractions: tuple[float, ...] = (0.25, 0.5, 0.75, 1.0),
+        goal_rmp: str | type | nn.Module = "learned",
+        goal_rmp_kwargs: dict | None = None,
+        barrier_kwargs: dict | None = None,
+        damping_kwargs: dict | None = None,
+        barrier_margin: float | None = None,
+        velocity_cap: bool = True,
+        velocity_cap_kwargs: dict | None = None,
+        backend: str = "reverse",
+        max_action: float | None = 1.0,
+        compile_solve: bool = False,
+        solve_in_float64: bool = True,
+    ) -> None:
+        spec = PlanarArmSpec() if spec is None else spec
+        if not isinstance(spec, PlanarArmSpec):
+            raise TypeError(f"spec must be a PlanarArmSpec, got {type(spec).__name__}")
+        super().__init__(spec.size, spec.n_links, spec.action_scale, backend, max_action, compile_solve, solve_in_float64)
+        self.spec = spec
+        self.goal_rmp, self.barrier, self.damping = make_leaf_rmps(
+            goal_rmp, goal_rmp_kwargs, barrier_kwargs, damping_kwargs, goal_dim=2
+        )
+        if barrier_margin is not None and barrier_margin < 0:
+            raise ValueError(f"barrier_margin must be >= 0 or None, got {barrier_margin}")
+        margin = control_point_margin(tuple(fractions), spec.link_length)
+        self.barrier_margin = margin if barrier_margin is None else barrier_margin
+        self.velocity_cap = None
+        if velocity_cap:
+            self.velocity_cap = VelocityCap(**{"max_speed": spec.max_joint_speed, **(velocity_cap_kwargs or {})})
+        # Buffers (not saved): they follow the policy's .to(device / dtype), built once, not per call.
+        self.register_buffer("link_lengths", torch.full((spec.n_links,), spec.link_length), persistent=False)
+        self.register_buffer("fractions", torch.tensor(tuple(fractions)), persistent=False)
+
+    def check_observation(self, observation: torch.Tensor) -> None:
+        check_reaching_observation(self.spec, observation)
+
+    def build(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, TaskMap, list[LeafRMP]]:
+        spec = self.spec
+        radii = spec.obstacle_radii(observation)
+        task_map, leaves = planar_arm_graph(
+            self.goal_rmp,
+            self.link_lengths.to(observation.dtype),
+            observation[:, spec.goal],
+            spec.obstacle_centers(observation),
+            radii,
+            radii > 0,
+            self.barrier,
+            self.damping,
+            self.fractions.to(observation.dtype),
+            self.velocity_cap,
+            self.barrier_margin,
+        )
+        return observation[:, spec.configuration], observation[:, spec.velocity], task_map, leaves
+
+
+register_robot(Robot("planar_arm", PlanarArmSpec, PlanarArmGraph, PLANAR_ARM_GRAPHS))

@@ -1,0 +1,165 @@
+"""The point robot (``sb3_rmp2/PointReach-v0``, ``PointReachOOD-v0``): its task map, leaf RMPs and graph.
+
+:func:`point_robot_graph` builds the paper's point-robot policy (Appendix D.1.1): a goal RMP on
+the position, one barrier per obstacle on its distance, damping on the position.
+:class:`PointReachGraph` reads it from a point-reach observation; :data:`POINT_REACH_GRAPHS`
+names its configurations. The task map is the identity on the position (plus distances).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from sb3_rmp2.envs.spec import DEFAULT_SPEC, PointReachSpec
+from sb3_rmp2.rmp.contract import GoalRMP, LeafRMP, TaskMap
+from sb3_rmp2.rmp.graph import RMPGraph
+from sb3_rmp2.rmp.rmps import CollisionBarrier, Damping, MaskedRMP
+from sb3_rmp2.rmp.taskmaps import distance_to_circles
+from sb3_rmp2.robots.reaching import check_reaching_observation, make_leaf_rmps
+from sb3_rmp2.robots.registry import Robot, register_robot
+
+__all__ = ["BARRIER_LAYOUTS", "POINT_REACH_GRAPHS", "TUNED_ATTRACTOR", "PointReachGraph", "point_robot_graph"]
+
+
+BARRIER_LAYOUTS = ("joint", "per_obstacle")
+
+
+def point_robot_graph(
+    goal_rmp: GoalRMP,
+    goal: torch.Tensor,
+    centers: torch.Tensor,
+    radii: torch.Tensor,
+    active: torch.Tensor,
+    barrier: CollisionBarrier,
+    damping: Damping,
+    barrier_layout: str = "joint",
+) -> tuple[TaskMap, list[LeafRMP]]:
+    """Task map and leaf RMPs of the point robot among circular obstacles.
+
+    With ``barrier_layout="joint"`` the task map is ``q (B, 2) -> [q, z (B, K), q]``: the goal
+    leaf, the K obstacle distances as one leaf with a diagonal barrier metric, the damping leaf.
+    With ``"per_obstacle"`` each distance is its own 1-D leaf, ``[q, z_1, ..., z_K, q]``: the same
+    policy (to round-off), memory linear in K instead of quadratic (the joint leaf's K x K metric
+    is dense), but more Python work per call, so slower for small K (docs/benchmarks.md).
+
+    :param goal_rmp: a :class:`GoalRMP` (attractor, learned, residual).
+    :param goal: ``(B, 2)``.
+    :param centers: obstacle centres ``(B, K, 2)``.
+    :param radii: obstacle radii ``(B, K)``.
+    :param active: ``(B, K)`` bool, False for placeholder obstacles (their barrier is switched off).
+    :param barrier_layout: ``"joint"`` or ``"per_obstacle"``.
+    """
+    if barrier_layout not in BARRIER_LAYOUTS:
+        raise ValueError(f"barrier_layout must be one of {BARRIER_LAYOUTS}, got {barrier_layout!r}")
+    if barrier_layout == "joint":
+
+        def task_map(q: torch.Tensor) -> list[torch.Tensor]:
+            return [q, distance_to_circles(q, centers, radii), q]
+
+        barriers = [MaskedRMP(barrier, active)]
+    else:
+
+        def task_map(q: torch.Tensor) -> list[torch.Tensor]:
+            distances = distance_to_circles(q, centers, radii)
+            return [q, *distances.split(1, dim=1), q]
+
+        barriers = [MaskedRMP(barrier, active[:, k]) for k in range(active.shape[1])]
+    return task_map, [goal_rmp.bind(goal), *barriers, damping]
+
+
+TUNED_ATTRACTOR = dict(gain=100.0, alpha=0.25, eta=10.0, w_u=1.0)
+"""RMPflow's attractor tuned for the point-reach env's control period (docs/learning.md): a constant
+metric (``w_u = w_l = 1``), stiffness ``gain * alpha = 25`` and damping ``eta = 10`` near the goal,
+so ``k dt^2 = 0.25`` and ``d dt = 1`` keep the discrete-time loop well damped; far from the goal the
+pull saturates at ``gain`` (the action bound) and the speed at ``gain / eta = 10`` m/s. The default
+attractor (``gain=1``) crawls; its stiffer variants (gain 20–40 with ``w_u = 10``) orbit the goal."""
+
+POINT_REACH_GRAPHS: dict[str, dict] = {
+    "paper": {},
+    "residual": dict(
+        goal_rmp="residual",
+        goal_rmp_kwargs=dict(max_acceleration=50.0, prior_kwargs=TUNED_ATTRACTOR),
+        barrier_kwargs=dict(epsilon=1.0, max_acceleration=100.0),
+        damping_kwargs=dict(mass=1.0),
+    ),
+    "attractor": dict(
+        goal_rmp="attractor",
+        goal_rmp_kwargs=TUNED_ATTRACTOR,
+        barrier_kwargs=dict(epsilon=1.0, max_acceleration=100.0),
+        damping_kwargs=dict(mass=1.0),
+    ),
+}
+"""``PointReachGraph`` arguments by name. ``"paper"``: the paper's policy class (learned goal RMP on
+``[x, xd, g]``, barriers with epsilon 0.2, damping 0.1; the class defaults). ``"residual"``: a
+learned residual on :data:`TUNED_ATTRACTOR` (:class:`ResidualGoalRMP`, residual accelerations up to
+the action bound), with barriers of metric floor ``epsilon = 1`` and accelerations capped at 100
+m/s², and damping of mass 1: a fast prior collided in 6 of 400 out-of-distribution episodes with
+the paper's barrier and damping (chattering between overlapping obstacles at 0.1 s steps), none
+with these (docs/learning.md). ``"attractor"``: the same graph without learning."""
+
+
+class PointReachGraph(RMPGraph):
+    """The paper's point-robot RMP² policy on a point-reach observation (Appendix D.1.1).
+
+    A barrier RMP per obstacle slot (placeholders, radius <= 0, switched off), a goal RMP on the
+    position (the learned one by default; ``goal_rmp="attractor"`` for the hand-specified RMPflow
+    attractor, the no-learning baseline) and damping. Offsets come from the env's published
+    :class:`sb3_rmp2.envs.spec.PointReachSpec`.
+
+    :param spec: the env's observation layout and action scale.
+    :param goal_rmp: ``"learned"``, ``"residual"``, ``"attractor"``, a goal RMP class or instance (:func:`make_goal_rmp`).
+    :param goal_rmp_kwargs: arguments of :class:`LearnedGoalRMP` or :class:`GoalAttractor`.
+    :param barrier_kwargs: arguments of :class:`CollisionBarrier`.
+    :param damping_kwargs: arguments of :class:`Damping`.
+    :param backend: solver backend.
+    :param max_action: clamp of the action, see :class:`RMPGraph`.
+    :param compile_solve: compile the solve, see :class:`RMPGraph`.
+    :param barrier_layout: one leaf for all obstacles or one each, see :func:`point_robot_graph`.
+    :param solve_in_float64: see :class:`RMPGraph`.
+    """
+
+    def __init__(
+        self,
+        spec: PointReachSpec = DEFAULT_SPEC,
+        goal_rmp: str | type | nn.Module = "learned",
+        goal_rmp_kwargs: dict | None = None,
+        barrier_kwargs: dict | None = None,
+        damping_kwargs: dict | None = None,
+        backend: str = "reverse",
+        max_action: float | None = 1.0,
+        compile_solve: bool = False,
+        barrier_layout: str = "joint",
+        solve_in_float64: bool = True,
+    ) -> None:
+        if not isinstance(spec, PointReachSpec):
+            raise TypeError(f"spec must be a PointReachSpec, got {type(spec).__name__}")
+        super().__init__(spec.size, spec.dim, spec.action_scale, backend, max_action, compile_solve, solve_in_float64)
+        if barrier_layout not in BARRIER_LAYOUTS:
+            raise ValueError(f"barrier_layout must be one of {BARRIER_LAYOUTS}, got {barrier_layout!r}")
+        self.barrier_layout = barrier_layout
+        self.spec = spec
+        self.goal_rmp, self.barrier, self.damping = make_leaf_rmps(
+            goal_rmp, goal_rmp_kwargs, barrier_kwargs, damping_kwargs, goal_dim=spec.dim
+        )
+
+    def check_observation(self, observation: torch.Tensor) -> None:
+        check_reaching_observation(self.spec, observation)
+
+    def build(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, TaskMap, list[LeafRMP]]:
+        spec = self.spec
+        radii = spec.obstacle_radii(observation)
+        task_map, leaves = point_robot_graph(
+            self.goal_rmp,
+            observation[:, spec.goal],
+            spec.obstacle_centers(observation),
+            radii,
+            radii > 0,
+            self.barrier,
+            self.damping,
+            self.barrier_layout,
+        )
+        return observation[:, spec.configuration], observation[:, spec.velocity], task_map, leaves
+
+
+register_robot(Robot("point_reach", PointReachSpec, PointReachGraph, POINT_REACH_GRAPHS))

@@ -1,0 +1,75 @@
+"""What every reaching robot's graph shares: its goal RMP, barrier and damping from arguments.
+
+A goal RMP is given as a name (``"learned"``, ``"residual"``, ``"attractor"``), a class (built with
+``goal_rmp_kwargs``) or an instance (used as it is); whatever it is, it must follow
+:class:`sb3_rmp2.rmp.contract.GoalRMP` (``bind(goal)`` gives its leaf RMP).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+from torch import nn
+
+from sb3_rmp2.envs.spec import PLACEHOLDER_RADIUS, ReachingSpec
+from sb3_rmp2.rmp.contract import GoalRMP
+from sb3_rmp2.rmp.rmps import CollisionBarrier, Damping, GoalAttractor, LearnedGoalRMP, ResidualGoalRMP
+
+__all__ = ["GOAL_RMPS", "check_reaching_observation", "make_goal_rmp", "make_leaf_rmps"]
+
+GOAL_RMPS: dict[str, type[nn.Module]] = {"learned": LearnedGoalRMP, "attractor": GoalAttractor, "residual": ResidualGoalRMP}
+"""The goal RMPs a graph accepts by name."""
+
+
+def make_goal_rmp(goal_rmp: Any, goal_rmp_kwargs: dict | None, goal_dim: int) -> nn.Module:
+    """The goal RMP of a reaching graph from a name of :data:`GOAL_RMPS`, a class or an instance.
+
+    A learned RMP class gets ``dim`` and ``context_dim`` = ``goal_dim`` unless given.
+    """
+    kwargs = dict(goal_rmp_kwargs or {})
+    if isinstance(goal_rmp, str):
+        if goal_rmp not in GOAL_RMPS:
+            raise ValueError(f"goal_rmp must be one of {sorted(GOAL_RMPS)}, a class or an instance, got {goal_rmp!r}")
+        goal_rmp = GOAL_RMPS[goal_rmp]
+    if isinstance(goal_rmp, type):
+        if issubclass(goal_rmp, LearnedGoalRMP):
+            kwargs.setdefault("dim", goal_dim)
+            kwargs.setdefault("context_dim", goal_dim)
+        goal_rmp = goal_rmp(**kwargs)
+    elif kwargs:
+        raise ValueError("goal_rmp_kwargs apply to a goal_rmp name or class, not to an instance")
+    if not isinstance(goal_rmp, GoalRMP):
+        raise TypeError(f"goal_rmp must follow the GoalRMP protocol (a bind(goal) method), got {type(goal_rmp).__name__}")
+    return goal_rmp
+
+
+def make_leaf_rmps(
+    goal_rmp: Any, goal_rmp_kwargs: dict | None, barrier_kwargs: dict | None, damping_kwargs: dict | None, goal_dim: int
+) -> tuple[nn.Module, CollisionBarrier, Damping]:
+    """The goal RMP (:func:`make_goal_rmp`), the barrier and the damping RMP of a reaching graph."""
+    return (
+        make_goal_rmp(goal_rmp, goal_rmp_kwargs, goal_dim),
+        CollisionBarrier(**(barrier_kwargs or {})),
+        Damping(**(damping_kwargs or {})),
+    )
+
+
+def check_reaching_observation(spec: ReachingSpec, observation: torch.Tensor) -> None:
+    """Refuse observations that are not in the env's units: every obstacle radius must be
+    ``PLACEHOLDER_RADIUS`` (an empty slot) or positive.
+
+    Normalised observations (SB3's ``VecNormalize(norm_obs=True)``, RL Zoo's ``normalize: true``)
+    break this at the first call: radii become ~N(0, 1) and placeholders leave -1. The graph
+    would read them as metres, and out of distribution 54 of 200 episodes collided that way.
+    """
+    radii = spec.obstacle_radii(observation)
+    valid = (radii == PLACEHOLDER_RADIUS) | (radii > 0)
+    if not bool(valid.all()):
+        rows = (~valid).any(dim=1).nonzero().flatten().tolist()
+        raise ValueError(
+            f"observation rows {rows[:10]} hold obstacle radii that are neither {PLACEHOLDER_RADIUS:g} (an empty slot) nor "
+            "positive: the observations are not in the env's units. RMP2Policy reads positions and radii as the env "
+            "publishes them; do not normalise them: VecNormalize(env, norm_obs=False) (RL Zoo: "
+            "normalize: \"{'norm_obs': False, 'norm_reward': True}\") or no observation wrapper that rescales"
+        )
