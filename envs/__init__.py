@@ -13,6 +13,8 @@ Importing it registers the ids below (idempotently):
 
 from __future__ import annotations
 
+from typing import Any
+
 from gymnasium.envs.registration import register, registry
 
 from .planar_arm import PlanarArmEnv
@@ -41,39 +43,56 @@ __all__ = [
     "ReachingSpec",
     "ReachingTask",
     "register_envs",
+    "register_reaching_env",
 ]
 
 ENV_IDS = {"sb3_rmp2/PointReach-v0": "train", "sb3_rmp2/PointReachOOD-v0": "ood"}
 
-_POINT_REACH_EVALUATION = {
+EVALUATION_TASKS: dict[str, dict[str, tuple[str, dict[str, Any]]]] = {}
+"""Every reaching env registered through :func:`register_reaching_env`, and how a policy trained
+on it is evaluated: label -> (env id, arguments on top of the training env's)."""
+
+
+def register_reaching_env(
+    env_id: str,
+    entry_point: str,
+    max_episode_steps: int,
+    kwargs: dict[str, Any] | None = None,
+    evaluation: dict[str, tuple[str, dict[str, Any]]] | None = None,
+) -> None:
+    """Register a reaching env (a :class:`ReachingEnv` subclass) with Gymnasium and with sb3_rmp2:
+    train.py and the evaluation find its evaluation tasks here, and the robot conformance suite
+    (tests/test_robot_conformance.py) tests every env registered here. Idempotent.
+
+    :param evaluation: label -> (env id, arguments); default: the env itself, labelled ``"eval"``.
+    """
+    if env_id not in registry:
+        register(id=env_id, entry_point=entry_point, kwargs=kwargs or {}, max_episode_steps=max_episode_steps)
+    EVALUATION_TASKS[env_id] = dict(evaluation) if evaluation is not None else {"eval": (env_id, {})}
+
+
+_POINT_REACH_EVALUATION = {  # in and out of distribution, every sub-frame checked for collisions
     "train": ("sb3_rmp2/PointReach-v0", {"collision_check": "full"}),
     "ood": ("sb3_rmp2/PointReachOOD-v0", {"collision_check": "full"}),
 }
-EVALUATION_TASKS: dict[str, dict[str, tuple[str, dict]]] = {
-    "sb3_rmp2/PointReach-v0": _POINT_REACH_EVALUATION,
-    "sb3_rmp2/PointReachOOD-v0": _POINT_REACH_EVALUATION,
-    "sb3_rmp2/PlanarArmReach-v0": {"arm": ("sb3_rmp2/PlanarArmReach-v0", {})},
-}
-"""How a policy trained on an id is evaluated: label -> (env id, arguments on top of the training
-env's). Point reach: in and out of distribution, with every sub-frame checked for collisions."""
 
 
 def register_envs() -> None:
-    """Register every id of :data:`ENV_IDS` that is not registered yet."""
+    """Register the ids above (idempotently)."""
     for env_id, variant in ENV_IDS.items():
-        if env_id not in registry:
-            register(
-                id=env_id,
-                entry_point="sb3_rmp2.envs.point_reach:PointReachEnv",
-                kwargs={"variant": variant},
-                max_episode_steps=VARIANTS[variant].horizon,
-            )
-    if "sb3_rmp2/PlanarArmReach-v0" not in registry:
-        register(
-            id="sb3_rmp2/PlanarArmReach-v0",
-            entry_point="sb3_rmp2.envs.planar_arm:PlanarArmEnv",
-            max_episode_steps=PlanarArmConfig().horizon,
+        register_reaching_env(
+            env_id,
+            "sb3_rmp2.envs.point_reach:PointReachEnv",
+            VARIANTS[variant].horizon,
+            kwargs={"variant": variant},
+            evaluation=_POINT_REACH_EVALUATION,
         )
+    register_reaching_env(
+        "sb3_rmp2/PlanarArmReach-v0",
+        "sb3_rmp2.envs.planar_arm:PlanarArmEnv",
+        PlanarArmConfig().horizon,
+        evaluation={"arm": ("sb3_rmp2/PlanarArmReach-v0", {})},
+    )
 
 
 register_envs()

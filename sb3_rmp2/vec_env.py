@@ -77,11 +77,18 @@ class ReachingVecEnv(VecEnv):
         self._actions = np.zeros((num_envs, self.action_space.shape[0]))
 
     @classmethod
-    def from_id(cls, env_id: str, num_envs: int, render_mode: str | None = None, **arguments: Any) -> ReachingVecEnv:
+    def from_id(
+        cls,
+        env_id: str,
+        num_envs: int,
+        max_episode_steps: int | None = None,
+        render_mode: str | None = None,
+        **arguments: Any,
+    ) -> ReachingVecEnv:
         """The vec env of a registered reaching env id (``sb3_rmp2/PointReach-v0``, ...), with its
-        registered arguments and ``max_episode_steps``, and ``arguments`` on top."""
-        task, max_episode_steps = reaching_task_of(env_id, **arguments)
-        return cls(task, num_envs, max_episode_steps, render_mode)
+        registered arguments and ``max_episode_steps`` (unless given), and ``arguments`` on top."""
+        task, registered_steps = reaching_task_of(env_id, **arguments)
+        return cls(task, num_envs, registered_steps if max_episode_steps is None else max_episode_steps, render_mode)
 
     def robot_positions(self, observations: np.ndarray) -> np.ndarray:
         """Where each robot is, ``(n, size) -> (n, w)``: the point, or the arm's end effector."""

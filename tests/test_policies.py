@@ -260,3 +260,37 @@ def test_mlp_baseline_kwargs_scale_the_initial_std_and_reject_bad_scales():
     assert mlp_baseline_kwargs()["log_std_init"] == MLP_BASELINE_KWARGS["log_std_init"]
     with pytest.raises(ValueError, match="action_scale must be > 0"):
         mlp_baseline_kwargs(0.0)
+
+
+def test_normalised_observations_are_refused_and_unnormalised_ones_train():
+    """VecNormalize(norm_obs=True) (RL Zoo's normalize: true) would feed the graph normalised
+    positions and radii; the graph refuses them at the first call. norm_obs=False trains."""
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    normalised = VecNormalize(make_vec_env(ENV_ID, n_envs=4, seed=0), norm_obs=True)
+    with pytest.raises(ValueError, match=r"not in the env's units.*VecNormalize\(env, norm_obs=False\)"):
+        PPO("RMP2Policy", normalised, **SMALL[PPO]).learn(64)
+    rewards_only = VecNormalize(make_vec_env(ENV_ID, n_envs=4, seed=0), norm_obs=False, norm_reward=True)
+    PPO("RMP2Policy", rewards_only, **SMALL[PPO]).learn(64)
+
+
+def test_a_goal_rmp_can_be_a_class_or_an_instance():
+    from sb3_rmp2 import GoalAttractor, LearnedGoalRMP
+
+    by_class = PointReachGraph(goal_rmp=LearnedGoalRMP, goal_rmp_kwargs=dict(hidden_sizes=(8,)))
+    assert isinstance(by_class.goal_rmp, LearnedGoalRMP) and by_class.goal_rmp.dim == 2
+    attractor = GoalAttractor(gain=3.0)
+    assert PointReachGraph(goal_rmp=attractor).goal_rmp is attractor
+    with pytest.raises(ValueError, match="goal_rmp_kwargs apply to a goal_rmp name or class"):
+        PointReachGraph(goal_rmp=attractor, goal_rmp_kwargs=dict(gain=1.0))
+    with pytest.raises(TypeError, match="GoalRMP protocol"):
+        PointReachGraph(goal_rmp=torch.nn.Linear(2, 2))
+
+
+def test_rmp_graph_build_is_abstract_and_nn_module_compile_is_not_shadowed():
+    from sb3_rmp2 import RMPGraph
+
+    with pytest.raises(TypeError, match="abstract"):
+        RMPGraph(15, 2, 50.0)
+    assert callable(PointReachGraph().compile)  # nn.Module.compile, not a bool

@@ -1,0 +1,92 @@
+"""The layering rules of docs/architecture.md, checked in fresh interpreters (``sys.modules``)."""
+
+from __future__ import annotations
+
+import configparser
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def run_python(code: str, cwd: Path = ROOT) -> str:
+    result = subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(code)], cwd=cwd, capture_output=True, text=True, timeout=300
+    )
+    assert result.returncode == 0, result.stderr
+    return result.stdout
+
+
+def test_the_math_core_loads_neither_sb3_nor_gymnasium_nor_the_envs():
+    run_python(
+        """
+        import pkgutil, sys
+        from sb3_rmp2 import rmp2, RMPGraph, LearnedGoalRMP
+        import sb3_rmp2.rmp
+        for module in pkgutil.walk_packages(sb3_rmp2.rmp.__path__, "sb3_rmp2.rmp."):
+            __import__(module.name)
+        forbidden = ("stable_baselines3", "gymnasium", "sb3_rmp2.envs", "sb3_rmp2.robots")
+        loaded = [name for name in forbidden if name in sys.modules]
+        assert not loaded, loaded
+        """
+    )
+
+
+def test_the_envs_load_neither_torch_nor_sb3():
+    run_python(
+        """
+        import sys
+        import gymnasium as gym
+        import sb3_rmp2.envs
+        gym.make("sb3_rmp2/PointReach-v0").reset(seed=0)
+        gym.make("sb3_rmp2/PlanarArmReach-v0").reset(seed=0)
+        loaded = [name for name in ("torch", "stable_baselines3") if name in sys.modules]
+        assert not loaded, loaded
+        """
+    )
+
+
+@pytest.mark.parametrize("order", ["sb3_rmp2 first", "libraries first"])
+def test_import_sb3_rmp2_registers_envs_and_the_policy_alias_in_any_order(order):
+    libraries = "import gymnasium as gym\nfrom stable_baselines3 import PPO\n"
+    ours = "import sb3_rmp2\n"
+    code = (ours + libraries if order == "sb3_rmp2 first" else libraries + ours) + textwrap.dedent(
+        """
+        assert "RMP2Policy" in PPO.policy_aliases
+        env = gym.make("sb3_rmp2/PlanarArmReach-v0")
+        print(type(PPO("RMP2Policy", env, n_steps=8, batch_size=8).policy.graph).__name__)
+        """
+    )
+    assert run_python(code).strip() == "PlanarArmGraph"
+
+
+def test_a_users_own_envs_package_does_not_shadow_ours(tmp_path):
+    (tmp_path / "envs").mkdir()
+    (tmp_path / "envs" / "__init__.py").write_text("USERS = True\n")
+    run_python(
+        """
+        import gymnasium as gym
+        import sb3_rmp2
+        import envs
+        assert envs.USERS
+        gym.make("sb3_rmp2/PointReach-v0").reset(seed=0)
+        """,
+        cwd=tmp_path,
+    )
+
+
+def test_the_wheel_installs_envs_under_the_package_only():
+    """setup.cfg's package list (what the wheel holds): sb3_rmp2.envs, through the sb3_rmp2/envs
+    link to the top-level envs/ folder, and no top-level envs."""
+    setuptools = pytest.importorskip("setuptools")
+    config = configparser.ConfigParser()
+    config.read(ROOT / "setup.cfg")
+    include = config["options.packages.find"]["include"].split()
+    packages = setuptools.find_packages(where=ROOT, include=include)
+    assert "sb3_rmp2.envs" in packages and "sb3_rmp2.rmp" in packages and "sb3_rmp2.npg" in packages
+    assert not [package for package in packages if package == "envs" or package.startswith("envs.")]
+    assert (ROOT / "sb3_rmp2" / "envs").resolve() == (ROOT / "envs").resolve()

@@ -1,0 +1,143 @@
+"""The conformance suite: every reaching env registered with ``register_reaching_env`` and its
+robot (``register_robot``) pass the same checks. A new robot gets all of them by registering.
+
+- both env checkers (Gymnasium's, rendering included, and SB3's);
+- the native vec env equals a DummyVecEnv of single envs step by step;
+- every solver backend equals Direct on the robot's graph (float64 and float32 observations);
+- save and load give identical deterministic actions;
+- deterministic policies with random learned weights never collide on any evaluation task.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3 import PPO
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from sb3_rmp2.envs import EVALUATION_TASKS
+from sb3_rmp2.rmp.solver import BACKENDS
+from sb3_rmp2.robots import robot_for_spec
+from sb3_rmp2.vec_env import ReachingVecEnv
+from tests.vec_env_checks import assert_steps_equal
+
+ENV_IDS = sorted(EVALUATION_TASKS)
+EVALUATION = sorted(
+    {
+        (eval_id, tuple(sorted(arguments.items())))
+        for tasks in EVALUATION_TASKS.values()
+        for eval_id, arguments in tasks.values()
+    }
+)
+EPISODES = 100
+INITIALISATIONS = range(10)
+
+
+def robot_of(env_id: str):
+    return robot_for_spec(gym.make(env_id).unwrapped.task_spec)
+
+
+def learned_graphs(env_id: str) -> list[str]:
+    """The robot's named graphs that have weights to initialise at random (all but the attractor alone)."""
+    return [name for name in robot_of(env_id).graphs if name != "attractor"]
+
+
+def test_every_shipped_env_is_in_the_suite():
+    assert {"sb3_rmp2/PointReach-v0", "sb3_rmp2/PointReachOOD-v0", "sb3_rmp2/PlanarArmReach-v0"} <= set(ENV_IDS)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_env_checkers(env_id):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        gym_check_env(gym.make(env_id, render_mode="rgb_array").unwrapped, skip_render_check=False)
+        sb3_check_env(gym.make(env_id).unwrapped, warn=True)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_the_vec_env_equals_single_envs_step_by_step(env_id):
+    n, horizon, steps = 3, 7, 20
+    dummy = DummyVecEnv([lambda: gym.make(env_id, max_episode_steps=horizon) for _ in range(n)])
+    native = ReachingVecEnv.from_id(env_id, n, max_episode_steps=horizon)
+    actions = np.random.default_rng(0).uniform(-1.5, 1.5, size=(steps, n, native.action_space.shape[0]))
+    saw_done, _ = assert_steps_equal(dummy, native, actions.astype(np.float32), seed=3)
+    assert saw_done
+
+
+def observations(env_id: str, n: int = 16) -> torch.Tensor:
+    env = ReachingVecEnv.from_id(env_id, n)
+    env.seed(0)
+    first = env.reset()
+    later, *_ = env.step(np.random.default_rng(1).uniform(-1, 1, size=(n, env.action_space.shape[0])))
+    return torch.as_tensor(np.concatenate([first, later]))
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("backend", sorted(set(BACKENDS) - {"direct"}))
+def test_every_backend_equals_direct_on_the_robots_graph(env_id, backend):
+    robot = robot_of(env_id)
+    spec = gym.make(env_id).unwrapped.task_spec
+    observation = observations(env_id)
+    for graph in learned_graphs(env_id):
+        actions = {}
+        for name in ("direct", backend):
+            torch.manual_seed(0)  # the same learned weights in both
+            solver = robot.make_graph(spec, graph, backend=name, max_action=None)
+            actions[name] = [solver(observation.to(dtype)) for dtype in (torch.float64, torch.float32)]
+        for expected, actual in zip(actions["direct"], actions[backend], strict=True):
+            assert torch.isfinite(actual).all()
+            torch.testing.assert_close(actual, expected, rtol=1e-5, atol=1e-7)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_save_and_load_give_identical_actions(env_id, tmp_path):
+    model = PPO("RMP2Policy", env_id, n_steps=8, batch_size=8, seed=0)
+    observation = observations(env_id).numpy()
+    before, _ = model.predict(observation, deterministic=True)
+    model.save(tmp_path / "model.zip")
+    after, _ = PPO.load(tmp_path / "model.zip").predict(observation, deterministic=True)
+    np.testing.assert_array_equal(after, before)
+
+
+def count_collisions(model: PPO, eval_id: str, arguments: dict, seed: int) -> tuple[int, int]:
+    """Run ``EPISODES`` deterministic episodes at once; return (collided episodes, finished ones)."""
+    env = ReachingVecEnv.from_id(eval_id, EPISODES, **arguments)
+    env.seed(seed)
+    obs = env.reset()
+    collided = np.zeros(EPISODES, dtype=bool)
+    finished = np.zeros(EPISODES, dtype=bool)
+    while not finished.all():
+        actions, _ = model.predict(obs, deterministic=True)
+        obs, _, dones, infos = env.step(actions)
+        collided |= np.array([info["collision"] for info in infos]) & ~finished
+        finished |= dones
+    return int(collided.sum()), int(finished.sum())
+
+
+SAFETY_CASES = [(eval_id, arguments, graph) for eval_id, arguments in EVALUATION for graph in learned_graphs(eval_id)]
+
+
+@pytest.mark.parametrize(("eval_id", "arguments", "graph"), SAFETY_CASES)
+@pytest.mark.parametrize("initialisation", INITIALISATIONS)
+def test_random_learned_weights_never_collide(eval_id, arguments, graph, initialisation):
+    torch.manual_seed(initialisation)
+    model = PPO("RMP2Policy", eval_id, seed=initialisation, policy_kwargs=dict(graph=graph))
+    collided, finished = count_collisions(model, eval_id, dict(arguments), seed=1000 + initialisation)
+    assert finished == EPISODES
+    assert collided == 0, f"{collided} of {EPISODES} episodes collided"
+
+
+@pytest.mark.parametrize(("eval_id", "arguments"), EVALUATION)
+def test_the_collision_count_sees_collisions_without_barriers(eval_id, arguments):
+    """Control: the attractor with the barrier metric clipped to 0 drives into obstacles, and the count sees it."""
+    torch.manual_seed(0)
+    graph_kwargs = dict(goal_rmp="attractor", barrier_kwargs=dict(max_metric=0.0))
+    model = PPO("RMP2Policy", eval_id, policy_kwargs=dict(graph_kwargs=graph_kwargs))
+    collided, _ = count_collisions(model, eval_id, dict(arguments), seed=1000)
+    assert collided > 0
