@@ -35,7 +35,8 @@ def test_readme_has_exactly_two_setup_commands_and_ci_runs_both_verbatim():
 
 
 @pytest.mark.parametrize(
-    "document", ["README.md", "docs/solver.md", "docs/policies.md", "docs/npg.md", "docs/envs.md", "docs/results.md"]
+    "document",
+    ["README.md", "docs/solver.md", "docs/policies.md", "docs/npg.md", "docs/envs.md", "docs/results.md", "docs/extending.md"],
 )
 def test_python_examples_run(document):
     blocks = python_blocks(ROOT / document)

@@ -270,7 +270,7 @@ def ppo_throughput(iterations: int) -> dict:
         ("MlpPolicy (paper's baseline)", "MlpPolicy", dict(sb3_rmp2.MLP_BASELINE_KWARGS)),
         ("RMP2Policy reverse", "RMP2Policy", dict(graph_kwargs=dict(backend="reverse"))),
         ("RMP2Policy forward", "RMP2Policy", dict(graph_kwargs=dict(backend="forward"))),
-        ("RMP2Policy forward + compile", "RMP2Policy", dict(graph_kwargs=dict(backend="forward", compile=True))),
+        ("RMP2Policy forward + compile", "RMP2Policy", dict(graph_kwargs=dict(backend="forward", compile_solve=True))),
     ):
         model = PPO(
             policy, VecMonitor(PointReachVecEnv(32)), n_steps=100, batch_size=400, n_epochs=10, seed=0, policy_kwargs=kwargs

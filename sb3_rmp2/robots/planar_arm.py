@@ -56,11 +56,15 @@ def planar_arm_link_points(joint_positions: torch.Tensor, fractions: torch.Tenso
     return points.reshape(points.shape[0], -1, 2)
 
 
-ARM_TUNED_ATTRACTOR = dict(gain=10.0, alpha=10.0, eta=10.0, w_u=100.0, w_l=100.0)
+ARM_TUNED_ATTRACTOR = dict(gain=3.0, alpha=20.0, eta=10.0, w_u=100.0, w_l=100.0)
 """RMPflow's attractor at the planar arm's end effector, tuned on validation tasks (docs/learning.md):
 a constant metric of 100, so the goal outweighs the joint-space damping and velocity cap
 (the default's metric 1–10 leaves the end effector 0.16 m short on average), stiffness
-``gain * alpha = 100`` and damping ``eta = 10``."""
+``gain * alpha = 60``, damping ``eta = 10`` and a pull that saturates at ``gain = 3`` m/s², so the
+end effector cruises at ``gain / eta = 0.3`` m/s. The first tuning (gain 10, alpha 10: 1 m/s) was
+not safe: with random residual weights 10 of 5,000 episodes collided (the arm at its 1 rad/s joint
+limit with saturated actions cannot brake within one 0.1 s step), and the attractor alone 1 of
+200 validation tasks; with gain 3 none of 5,000 and none of 400, at 84 % success (82 % before)."""
 
 PLANAR_ARM_GRAPHS: dict[str, dict] = {
     "paper": {},
