@@ -57,7 +57,7 @@ def planar_arm_link_points(joint_positions: torch.Tensor, fractions: torch.Tenso
 
 
 ARM_TUNED_ATTRACTOR = dict(gain=3.0, alpha=20.0, eta=10.0, w_u=100.0, w_l=100.0)
-"""RMPflow's attractor at the planar arm's end effector, tuned on validation tasks (docs/learning.md):
+"""RMPflow's attractor at the planar arm's end effector, tuned on validation tasks (docs/results.md):
 a constant metric of 100, so the goal outweighs the joint-space damping and velocity cap
 (the default's metric 1–10 leaves the end effector 0.16 m short on average), stiffness
 ``gain * alpha = 60``, damping ``eta = 10`` and a pull that saturates at ``gain = 3`` m/s², so the
