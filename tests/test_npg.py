@@ -225,3 +225,16 @@ def test_gradient_snr_is_logged_when_asked_for_and_bad_chunk_counts_are_refused(
     assert len(snr) == 3 and (snr[1:] > 0).all()  # the first row is logged before any update
     with pytest.raises(ValueError, match="gradient_snr_chunks must be 0"):
         NPG("MlpPolicy", "Pendulum-v1", n_steps=64, gradient_snr_chunks=1)
+
+
+@pytest.mark.slow
+def test_npg_trains_with_the_compiled_policy():
+    """torch.compile's donated buffers refused the Fisher products' retain_graph backward (a crash);
+    the compiled mean cannot be differentiated twice, so the products fall back to finite differences."""
+    from sb3_rmp2.vec_env import PointReachVecEnv
+
+    policy_kwargs = dict(graph_kwargs=dict(backend="forward", compile_solve=True))
+    model = NPG("RMP2Policy", PointReachVecEnv(4), n_steps=16, batch_size=32, seed=0, policy_kwargs=policy_kwargs)
+    with pytest.warns(UserWarning, match="fall back to finite differences"):
+        model.learn(2 * 4 * 16)
+    assert model.policy.graph.compile_solve and model.policy_updates == 2

@@ -141,6 +141,11 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
         # Every call may compile (the first of each grad mode, a new shape, a recompile after a
         # guard fails), so every call is guarded: a failure warns once and runs eagerly from then on.
         if self._compiled is None:
+            # No donated buffers: NPG's and TRPO's Fisher-vector products pull back through one mean
+            # several times (backward with retain_graph=True), which a compiled backward with donated
+            # buffers refuses. The setting is process-wide (read when a backward is compiled); it
+            # costs only the memory donation saves.
+            torch._functorch.config.donated_buffer = False
             self._compiled = torch.compile(self.solve, dynamic=True)
         start = time.perf_counter()
         try:
