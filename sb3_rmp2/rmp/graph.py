@@ -145,7 +145,9 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
             # several times (backward with retain_graph=True), which a compiled backward with donated
             # buffers refuses. The setting is process-wide (read when a backward is compiled); it
             # costs only the memory donation saves.
-            torch._functorch.config.donated_buffer = False
+            from torch._functorch import config as functorch_config
+
+            functorch_config.donated_buffer = False
             self._compiled = torch.compile(self.solve, dynamic=True)
         start = time.perf_counter()
         try:
