@@ -13,10 +13,9 @@ from torch import nn
 
 from sb3_rmp2.envs.spec import PlanarArmSpec
 from sb3_rmp2.rmp.contract import GoalRMP, LeafRMP, TaskMap
-from sb3_rmp2.rmp.graph import RMPGraph
 from sb3_rmp2.rmp.rmps import CollisionBarrier, Damping, MaskedRMP, VelocityCap
 from sb3_rmp2.rmp.taskmaps import distance_to_circles
-from sb3_rmp2.robots.reaching import check_reaching_observation, make_leaf_rmps
+from sb3_rmp2.robots.reaching import ReachingGraph
 from sb3_rmp2.robots.registry import Robot, register_robot
 
 __all__ = [
@@ -131,7 +130,7 @@ def control_point_margin(fractions: tuple[float, ...], link_length: float) -> fl
     return 0.5 * link_length * max(b - a for a, b in itertools.pairwise(stops))
 
 
-class PlanarArmGraph(RMPGraph):
+class PlanarArmGraph(ReachingGraph):
     """RMP² policy of the planar arm (``sb3_rmp2/PlanarArmReach-v0``): the same policy class, another graph.
 
     Leaves (:func:`planar_arm_graph`): the goal RMP at the end effector (learned by default), a
@@ -152,6 +151,8 @@ class PlanarArmGraph(RMPGraph):
     :param compile_solve: see :class:`RMPGraph`. :param solve_in_float64: see :class:`RMPGraph`.
     """
 
+    spec_class = PlanarArmSpec
+
     def __init__(
         self,
         spec: PlanarArmSpec | None = None,
@@ -168,14 +169,18 @@ class PlanarArmGraph(RMPGraph):
         compile_solve: bool = False,
         solve_in_float64: bool = True,
     ) -> None:
-        spec = PlanarArmSpec() if spec is None else spec
-        if not isinstance(spec, PlanarArmSpec):
-            raise TypeError(f"spec must be a PlanarArmSpec, got {type(spec).__name__}")
-        super().__init__(spec.size, spec.n_links, spec.action_scale, backend, max_action, compile_solve, solve_in_float64)
-        self.spec = spec
-        self.goal_rmp, self.barrier, self.damping = make_leaf_rmps(
-            goal_rmp, goal_rmp_kwargs, barrier_kwargs, damping_kwargs, goal_dim=2
+        super().__init__(
+            PlanarArmSpec() if spec is None else spec,
+            goal_rmp,
+            goal_rmp_kwargs,
+            barrier_kwargs,
+            damping_kwargs,
+            backend,
+            max_action,
+            compile_solve,
+            solve_in_float64,
         )
+        spec = self.spec
         if barrier_margin is not None and barrier_margin < 0:
             raise ValueError(f"barrier_margin must be >= 0 or None, got {barrier_margin}")
         margin = control_point_margin(tuple(fractions), spec.link_length)
@@ -187,26 +192,22 @@ class PlanarArmGraph(RMPGraph):
         self.register_buffer("link_lengths", torch.full((spec.n_links,), spec.link_length), persistent=False)
         self.register_buffer("fractions", torch.tensor(tuple(fractions)), persistent=False)
 
-    def check_observation(self, observation: torch.Tensor) -> None:
-        check_reaching_observation(self.spec, observation)
-
     def build(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, TaskMap, list[LeafRMP]]:
-        spec = self.spec
-        radii = spec.obstacle_radii(observation)
+        c = self.context(observation)
         task_map, leaves = planar_arm_graph(
             self.goal_rmp,
             self.link_lengths.to(observation.dtype),
-            observation[:, spec.goal],
-            spec.obstacle_centers(observation),
-            radii,
-            radii > 0,
+            c.goal,
+            c.centers,
+            c.radii,
+            c.active,
             self.barrier,
             self.damping,
             self.fractions.to(observation.dtype),
             self.velocity_cap,
             self.barrier_margin,
         )
-        return observation[:, spec.configuration], observation[:, spec.velocity], task_map, leaves
+        return c.q, c.qd, task_map, leaves
 
 
 register_robot(Robot("planar_arm", PlanarArmSpec, PlanarArmGraph, PLANAR_ARM_GRAPHS))

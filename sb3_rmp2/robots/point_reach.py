@@ -13,10 +13,9 @@ from torch import nn
 
 from sb3_rmp2.envs.spec import DEFAULT_SPEC, PointReachSpec
 from sb3_rmp2.rmp.contract import GoalRMP, LeafRMP, TaskMap
-from sb3_rmp2.rmp.graph import RMPGraph
 from sb3_rmp2.rmp.rmps import CollisionBarrier, Damping, MaskedRMP
 from sb3_rmp2.rmp.taskmaps import distance_to_circles
-from sb3_rmp2.robots.reaching import check_reaching_observation, make_leaf_rmps
+from sb3_rmp2.robots.reaching import ReachingGraph
 from sb3_rmp2.robots.registry import Robot, register_robot
 
 __all__ = ["BARRIER_LAYOUTS", "POINT_REACH_GRAPHS", "TUNED_ATTRACTOR", "PointReachGraph", "point_robot_graph"]
@@ -99,7 +98,7 @@ the paper's barrier and damping (chattering between overlapping obstacles at 0.1
 with these (docs/learning.md). ``"attractor"``: the same graph without learning."""
 
 
-class PointReachGraph(RMPGraph):
+class PointReachGraph(ReachingGraph):
     """The paper's point-robot RMP² policy on a point-reach observation (Appendix D.1.1).
 
     A barrier RMP per obstacle slot (placeholders, radius <= 0, switched off), a goal RMP on the
@@ -119,6 +118,8 @@ class PointReachGraph(RMPGraph):
     :param solve_in_float64: see :class:`RMPGraph`.
     """
 
+    spec_class = PointReachSpec
+
     def __init__(
         self,
         spec: PointReachSpec = DEFAULT_SPEC,
@@ -132,34 +133,27 @@ class PointReachGraph(RMPGraph):
         barrier_layout: str = "joint",
         solve_in_float64: bool = True,
     ) -> None:
-        if not isinstance(spec, PointReachSpec):
-            raise TypeError(f"spec must be a PointReachSpec, got {type(spec).__name__}")
-        super().__init__(spec.size, spec.dim, spec.action_scale, backend, max_action, compile_solve, solve_in_float64)
         if barrier_layout not in BARRIER_LAYOUTS:
             raise ValueError(f"barrier_layout must be one of {BARRIER_LAYOUTS}, got {barrier_layout!r}")
-        self.barrier_layout = barrier_layout
-        self.spec = spec
-        self.goal_rmp, self.barrier, self.damping = make_leaf_rmps(
-            goal_rmp, goal_rmp_kwargs, barrier_kwargs, damping_kwargs, goal_dim=spec.dim
+        super().__init__(
+            spec,
+            goal_rmp,
+            goal_rmp_kwargs,
+            barrier_kwargs,
+            damping_kwargs,
+            backend,
+            max_action,
+            compile_solve,
+            solve_in_float64,
         )
-
-    def check_observation(self, observation: torch.Tensor) -> None:
-        check_reaching_observation(self.spec, observation)
+        self.barrier_layout = barrier_layout
 
     def build(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, TaskMap, list[LeafRMP]]:
-        spec = self.spec
-        radii = spec.obstacle_radii(observation)
+        c = self.context(observation)
         task_map, leaves = point_robot_graph(
-            self.goal_rmp,
-            observation[:, spec.goal],
-            spec.obstacle_centers(observation),
-            radii,
-            radii > 0,
-            self.barrier,
-            self.damping,
-            self.barrier_layout,
+            self.goal_rmp, c.goal, c.centers, c.radii, c.active, self.barrier, self.damping, self.barrier_layout
         )
-        return observation[:, spec.configuration], observation[:, spec.velocity], task_map, leaves
+        return c.q, c.qd, task_map, leaves
 
 
 register_robot(Robot("point_reach", PointReachSpec, PointReachGraph, POINT_REACH_GRAPHS))

@@ -1,4 +1,5 @@
-"""What every reaching robot's graph shares: its goal RMP, barrier and damping from arguments.
+"""What every reaching robot's graph shares: :class:`ReachingGraph` (the spec, the goal RMP,
+barrier and damping from arguments, the observation check, the context read from an observation).
 
 A goal RMP is given as a name (``"learned"``, ``"residual"``, ``"attractor"``), a class (built with
 ``goal_rmp_kwargs``) or an instance (used as it is); whatever it is, it must follow
@@ -7,16 +8,24 @@ A goal RMP is given as a name (``"learned"``, ``"residual"``, ``"attractor"``), 
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, NamedTuple
 
 import torch
 from torch import nn
 
 from sb3_rmp2.envs.spec import PLACEHOLDER_RADIUS, ReachingSpec
 from sb3_rmp2.rmp.contract import GoalRMP
+from sb3_rmp2.rmp.graph import RMPGraph
 from sb3_rmp2.rmp.rmps import CollisionBarrier, Damping, GoalAttractor, LearnedGoalRMP, ResidualGoalRMP
 
-__all__ = ["GOAL_RMPS", "check_reaching_observation", "make_goal_rmp", "make_leaf_rmps"]
+__all__ = [
+    "GOAL_RMPS",
+    "ReachingContext",
+    "ReachingGraph",
+    "check_reaching_observation",
+    "make_goal_rmp",
+    "make_leaf_rmps",
+]
 
 GOAL_RMPS: dict[str, type[nn.Module]] = {"learned": LearnedGoalRMP, "attractor": GoalAttractor, "residual": ResidualGoalRMP}
 """The goal RMPs a graph accepts by name."""
@@ -72,4 +81,61 @@ def check_reaching_observation(spec: ReachingSpec, observation: torch.Tensor) ->
             "positive: the observations are not in the env's units. RMP2Policy reads positions and radii as the env "
             "publishes them; do not normalise them: VecNormalize(env, norm_obs=False) (RL Zoo: "
             "normalize: \"{'norm_obs': False, 'norm_reward': True}\") or no observation wrapper that rescales"
+        )
+
+
+class ReachingContext(NamedTuple):
+    """What a reaching graph reads from an observation batch ``(B, n_obs)``."""
+
+    q: torch.Tensor  # (B, d) configuration
+    qd: torch.Tensor  # (B, d) velocity
+    goal: torch.Tensor  # (B, w)
+    centers: torch.Tensor  # (B, K, w)
+    radii: torch.Tensor  # (B, K), PLACEHOLDER_RADIUS for empty slots
+    active: torch.Tensor  # (B, K) bool, False for empty slots
+
+
+class ReachingGraph(RMPGraph):
+    """The part every reaching robot's graph shares: its spec (of class :attr:`spec_class`), the goal
+    RMP, barrier and damping built from arguments, the refusal of observations not in the env's
+    units, and :meth:`context`. Subclasses implement :meth:`RMPGraph.build` with :meth:`context`.
+    """
+
+    spec_class: type[ReachingSpec] = ReachingSpec
+
+    def __init__(
+        self,
+        spec: ReachingSpec,
+        goal_rmp: Any,
+        goal_rmp_kwargs: dict | None,
+        barrier_kwargs: dict | None,
+        damping_kwargs: dict | None,
+        backend: str,
+        max_action: float | None,
+        compile_solve: bool,
+        solve_in_float64: bool,
+    ) -> None:
+        if not isinstance(spec, self.spec_class):
+            raise TypeError(f"spec must be a {self.spec_class.__name__}, got {type(spec).__name__}")
+        super().__init__(
+            spec.size, spec.configuration_dim, spec.action_scale, backend, max_action, compile_solve, solve_in_float64
+        )
+        self.spec = spec
+        self.goal_rmp, self.barrier, self.damping = make_leaf_rmps(
+            goal_rmp, goal_rmp_kwargs, barrier_kwargs, damping_kwargs, goal_dim=spec.workspace_dim
+        )
+
+    def check_observation(self, observation: torch.Tensor) -> None:
+        check_reaching_observation(self.spec, observation)
+
+    def context(self, observation: torch.Tensor) -> ReachingContext:
+        spec = self.spec
+        radii = spec.obstacle_radii(observation)
+        return ReachingContext(
+            observation[:, spec.configuration],
+            observation[:, spec.velocity],
+            observation[:, spec.goal],
+            spec.obstacle_centers(observation),
+            radii,
+            radii > 0,
         )
