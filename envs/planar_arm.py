@@ -5,7 +5,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
 from .planar_arm_core import (
@@ -28,7 +27,6 @@ __all__ = [
     "PlanarArmEnv",
     "PlanarArmSpec",
     "PlanarArmTask",
-    "action_space",
     "joint_positions",
     "observation_space",
     "segment_distances",
@@ -48,11 +46,6 @@ def observation_space(config: PlanarArmConfig) -> ReachingObservationBox:
     obstacle_high = np.tile([config.reach, config.reach, config.radius_range[1]], config.max_obstacles)
     low[spec.obstacles], high[spec.obstacles] = obstacle_low, obstacle_high
     return ReachingObservationBox(low, high, config.task_spec)
-
-
-def action_space(config: PlanarArmConfig) -> gym.spaces.Box:
-    """Normalised: the joint acceleration is ``config.max_joint_acceleration * action``."""
-    return gym.spaces.Box(-1.0, 1.0, shape=(config.n_links,), dtype=np.float32)
 
 
 class PlanarArmTask(ReachingTask):

@@ -5,7 +5,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
 from .point_reach_core import (
@@ -23,7 +22,7 @@ from .rendering import render_scene
 from .spec import ReachingObservationBox
 from .task_batch import Transition
 
-__all__ = ["PointReachEnv", "PointReachTask", "action_space", "observation_space"]
+__all__ = ["PointReachEnv", "PointReachTask", "observation_space"]
 
 
 def observation_space(config: PointReachConfig) -> ReachingObservationBox:
@@ -32,11 +31,6 @@ def observation_space(config: PointReachConfig) -> ReachingObservationBox:
     low = np.full(config.task_spec.size, -bound, dtype=np.float32)
     high = np.full(config.task_spec.size, bound, dtype=np.float32)
     return ReachingObservationBox(low, high, config.task_spec)
-
-
-def action_space(config: PointReachConfig) -> gym.spaces.Box:
-    """Normalised: the acceleration is ``config.max_acceleration * action``."""
-    return gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
 
 
 class PointReachTask(ReachingTask):
