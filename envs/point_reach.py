@@ -8,7 +8,6 @@ from typing import Any
 import numpy as np
 
 from .point_reach_core import (
-    VARIANTS,
     PointReachConfig,
     Tasks,
     apply_reset_options,
@@ -40,9 +39,8 @@ class PointReachTask(ReachingTask):
 
     @classmethod
     def from_arguments(cls, variant: str = "train", **overrides: Any) -> PointReachTask:
-        """``variant``: ``"train"`` or ``"ood"``; ``overrides``: fields of :class:`PointReachConfig`."""
-        if variant not in VARIANTS:
-            raise ValueError(f"variant must be one of {sorted(VARIANTS)}, got {variant!r}")
+        """``variant``: ``"train"`` or ``"ood"`` (checked by ``variant_config``); ``overrides``: fields
+        of :class:`PointReachConfig`."""
         unknown = set(overrides) - set(PointReachConfig.__dataclass_fields__)
         if unknown:
             raise TypeError(

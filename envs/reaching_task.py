@@ -56,9 +56,9 @@ class ReachingTask(abc.ABC):
         return self.config.horizon
 
     @property
+    @abc.abstractmethod
     def view(self) -> float:
         """Half-width of the square, in metres, that renders and trajectory plots show."""
-        raise NotImplementedError
 
     @abc.abstractmethod
     def observation_space(self) -> ReachingObservationBox:
