@@ -225,13 +225,13 @@ def make_env(config: TrainConfig, seed: int):
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import VecMonitor
 
-    from sb3_rmp2.vec_env import ReachingVecEnv, reaching_env_class, reaching_task_of
+    from sb3_rmp2.vec_env import ReachingVecEnv, reaching_env_class
 
-    if reaching_env_class(config.env) is None:
+    env_class = reaching_env_class(config.env)
+    if env_class is None:
         return make_vec_env(config.env, n_envs=config.n_envs, seed=seed, env_kwargs=config.env_kwargs)
-    task, _ = reaching_task_of(config.env, **config.env_kwargs)
     env_kwargs = dict(config.env_kwargs)
-    if "collision_check" in {f.name for f in dataclasses.fields(task.config)}:
+    if "collision_check" in env_class.task_class.config_class.__dataclass_fields__:
         env_kwargs = {"collision_check": config.training_collision_check, **env_kwargs}
     env = ReachingVecEnv.from_id(config.env, config.n_envs, **env_kwargs)
     env.seed(seed)

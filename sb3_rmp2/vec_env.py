@@ -29,7 +29,11 @@ __all__ = ["PlanarArmVecEnv", "PointReachVecEnv", "ReachingVecEnv", "reaching_en
 
 def reaching_env_class(env_id: str) -> type[ReachingEnv] | None:
     """The :class:`ReachingEnv` subclass registered as ``env_id``, or None for any other env."""
-    entry_point = gym.spec(env_id).entry_point
+    return _reaching_env_class(gym.spec(env_id))
+
+
+def _reaching_env_class(spec: gym.envs.registration.EnvSpec) -> type[ReachingEnv] | None:
+    entry_point = spec.entry_point
     if isinstance(entry_point, str):
         module, _, name = entry_point.partition(":")
         entry_point = getattr(importlib.import_module(module), name)
@@ -39,10 +43,10 @@ def reaching_env_class(env_id: str) -> type[ReachingEnv] | None:
 def reaching_task_of(env_id: str, **arguments: Any) -> tuple[ReachingTask, int | None]:
     """The :class:`ReachingTask` of a registered reaching env id with ``arguments`` on top of its
     registered keyword arguments, and its registered ``max_episode_steps``."""
-    env_class = reaching_env_class(env_id)
+    spec = gym.spec(env_id)
+    env_class = _reaching_env_class(spec)
     if env_class is None:
         raise ValueError(f"{env_id} is not a reaching env: its entry point is not a ReachingEnv subclass")
-    spec = gym.spec(env_id)
     return env_class.make_task(**{**spec.kwargs, **arguments}), spec.max_episode_steps
 
 
