@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from sb3_rmp2.envs import EVALUATION_TASKS
 from sb3_rmp2.vec_env import ReachingVecEnv
 
 __all__ = ["Evaluation", "Trajectory", "evaluate", "evaluate_on", "evaluate_planar_arm", "evaluate_point_reach"]
@@ -123,14 +124,14 @@ def evaluate_point_reach(
     deterministic: bool = True,
     **overrides: Any,
 ) -> Evaluation:
-    """:func:`evaluate_on` point reach of ``variant`` (``"train"`` or ``"ood"``), with the full dt/10
-    collision check (``overrides``: other fields of ``PointReachConfig``)."""
-    env_id = {"train": "sb3_rmp2/PointReach-v0", "ood": "sb3_rmp2/PointReachOOD-v0"}.get(variant)
-    if env_id is None:
-        raise ValueError(f"variant must be 'train' or 'ood', got {variant!r}")
-    return evaluate_on(
-        env_id, model, episodes, seed, keep_trajectories, deterministic, variant, **{**overrides, "collision_check": "full"}
-    )
+    """:func:`evaluate_on` point reach's evaluation task ``variant`` (``"train"`` or ``"ood"``, as
+    ``EVALUATION_TASKS`` registers them: the full dt/10 collision check), ``overrides``: other
+    fields of ``PointReachConfig``."""
+    tasks = EVALUATION_TASKS["sb3_rmp2/PointReach-v0"]
+    if variant not in tasks:
+        raise ValueError(f"variant must be one of {sorted(tasks)}, got {variant!r}")
+    env_id, arguments = tasks[variant]
+    return evaluate_on(env_id, model, episodes, seed, keep_trajectories, deterministic, variant, **{**overrides, **arguments})
 
 
 def evaluate_planar_arm(
