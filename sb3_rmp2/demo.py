@@ -37,7 +37,7 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenes", type=int, default=256, help="number of scenes run as one batch")
     parser.add_argument("--steps", type=int, default=200, help="control steps of dt = 0.1 s")
-    parser.add_argument("--backend", choices=sorted(BACKENDS), default="reverse")
+    parser.add_argument("--backend", choices=["auto", *sorted(BACKENDS)], default="auto")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
 

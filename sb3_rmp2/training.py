@@ -147,12 +147,16 @@ class TrainConfig:
         default=None,
         metadata={"help": "initial log std of the acceleration", "default_text": "0 for rmp2, 1 (std e) for nn"},
     )
-    backend: str = field(default="reverse", metadata={"help": "RMP² solver backend of RMP2Policy", "choices": tuple(BACKENDS)})
+    backend: str = field(
+        default="auto",
+        metadata={
+            "help": "RMP² solver backend of RMP2Policy; auto: eager reverse, compiled forward once compiling pays",
+            "choices": ("auto", *BACKENDS),
+        },
+    )
     compile: bool = field(
         default=False,
-        metadata={
-            "help": "torch.compile RMP2Policy's solve (forward backend): ~2.5x faster PPO on point reach, ~50 s to compile"
-        },
+        metadata={"help": "torch.compile RMP2Policy's solve from the first call (auto compiles once eager solves took 20 s)"},
     )
     gamma: float = field(default=0.99, metadata={"help": "discount factor"})
     gae_lambda: float = field(default=0.98, metadata={"help": "GAE lambda"})
@@ -267,7 +271,7 @@ def make_model(config: TrainConfig, seed: int, env, log_directory: Path):
     action_scale = task_spec.action_scale if task_spec is not None else 1.0
     if config.policy == "rmp2":
         policy = "RMP2Policy"
-        graph_kwargs = dict(backend="forward", compile_solve=True) if config.compile else dict(backend=config.backend)
+        graph_kwargs = dict(backend=config.backend, compile_solve=True if config.compile else None)
         graph_kwargs |= config.graph_kwargs
         policy_kwargs: dict[str, Any] = dict(log_std_init=0.0, graph=config.graph, graph_kwargs=graph_kwargs)
     else:

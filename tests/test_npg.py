@@ -113,7 +113,10 @@ def test_explicit_fisher_is_the_kl_hessian():
     torch.testing.assert_close(explicit_fisher(policy, mean, mean_parameters), kl_hessian(policy, mean, mean_parameters))
 
 
+@pytest.mark.slow
 def test_fisher_of_compiled_forward_backend_falls_back_to_finite_differences():
+    """A module the user compiled themselves (not RMPGraph's compiled solve) cannot be
+    differentiated twice: the products fall back to finite differences."""
     policy, mean, mean_parameters = small_policy("rmp2", backend="forward")
     reference = explicit_fisher(policy, mean, mean_parameters)
     policy.action_net = torch.compile(policy.action_net)
@@ -228,13 +231,19 @@ def test_gradient_snr_is_logged_when_asked_for_and_bad_chunk_counts_are_refused(
 
 
 @pytest.mark.slow
-def test_npg_trains_with_the_compiled_policy():
-    """torch.compile's donated buffers refused the Fisher products' retain_graph backward (a crash);
-    the compiled mean cannot be differentiated twice, so the products fall back to finite differences."""
+def test_npg_and_trpo_train_with_the_compiled_policy():
+    """torch.compile's donated buffers refused the Fisher products' retain_graph backward (a crash),
+    and a compiled backward cannot be differentiated again; the compiled solve now differentiates
+    eagerly when a graph is created, so NPG's products are exact and TRPO's KL Hessian works."""
+    from sb3_contrib import TRPO
+
     from sb3_rmp2.vec_env import PointReachVecEnv
 
-    policy_kwargs = dict(graph_kwargs=dict(backend="forward", compile_solve=True))
+    policy_kwargs = dict(graph_kwargs=dict(compile_solve=True))
     model = NPG("RMP2Policy", PointReachVecEnv(4), n_steps=16, batch_size=32, seed=0, policy_kwargs=policy_kwargs)
-    with pytest.warns(UserWarning, match="fall back to finite differences"):
-        model.learn(2 * 4 * 16)
+    model.learn(2 * 4 * 16)
     assert model.policy.graph.compile_solve and model.policy_updates == 2
+    assert model.logger.name_to_value["train/fisher_jvp"] == "double_backward"
+    trpo = TRPO("RMP2Policy", PointReachVecEnv(4), n_steps=16, batch_size=32, seed=0, policy_kwargs=policy_kwargs)
+    trpo.learn(2 * 4 * 16)
+    assert trpo.policy.graph.compile_solve and np.isfinite(trpo.logger.name_to_value["train/kl_divergence_loss"])

@@ -148,7 +148,7 @@ def test_nan_observations_raise_and_inside_obstacle_is_finite():
     [
         (dict(net_arch=dict(pi=[64], vf=[64])), "net_arch must be dict"),
         (dict(graph_kwargs=dict(goal_rmp="magic")), "goal_rmp must be one of"),
-        (dict(graph_kwargs=dict(backend="sideways")), "backend must be one of"),
+        (dict(graph_kwargs=dict(backend="sideways")), "backend must be 'auto' or one of"),
     ],
 )
 def test_bad_policy_kwargs_raise(policy_kwargs, message):
@@ -191,9 +191,13 @@ def test_neural_net_baseline_configuration():
     model.learn(64)
 
 
-def test_compile_needs_the_forward_backend():
-    with pytest.raises(ValueError, match="compile_solve=True needs backend='forward'"):
-        PointReachGraph(compile_solve=True)
+def test_compile_needs_the_auto_or_forward_backend():
+    with pytest.raises(ValueError, match="compile_solve=True needs backend='auto' or 'forward'"):
+        PointReachGraph(backend="reverse", compile_solve=True)
+    with pytest.raises(ValueError, match="compile_after_seconds must be >= 0"):
+        PointReachGraph(compile_after_seconds=-1)
+    with pytest.raises(ValueError, match="compile_solve must be None, True or False"):
+        PointReachGraph(compile_solve="yes")
 
 
 def test_compile_failure_falls_back_to_eager_with_a_warning(monkeypatch):

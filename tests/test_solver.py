@@ -180,7 +180,7 @@ def test_forward_backend_compiles():
 @pytest.mark.parametrize(
     ("kwargs", "error", "message"),
     [
-        (dict(backend="sideways"), ValueError, "backend must be one of"),
+        (dict(backend="sideways"), ValueError, "backend must be 'auto' or one of"),
         (dict(q=torch.zeros(3)), ValueError, "q must have shape"),
         (dict(qd=torch.zeros(2, 3, dtype=torch.float64)), ValueError, "same shape"),
         (dict(q=torch.zeros(2, 2, dtype=torch.int64)), TypeError, "floating-point"),

@@ -9,16 +9,23 @@ float64 by default), scales and saturates the action, and optionally compiles th
 from __future__ import annotations
 
 import abc
+import functools
 import time
 import warnings
 
 import torch
 from torch import nn
 
+from sb3_rmp2.rmp.compiled_solve import CompiledSolve, compiler_available
 from sb3_rmp2.rmp.contract import LeafRMP, TaskMap
 from sb3_rmp2.rmp.solver import BACKENDS, rmp2
 
-__all__ = ["RMPGraph"]
+__all__ = ["COMPILED_BACKEND", "EAGER_BACKEND", "RMPGraph"]
+
+EAGER_BACKEND = "reverse"
+"""The eager backend of ``backend="auto"``: the fastest eager one at the envs' batch sizes."""
+COMPILED_BACKEND = "forward"
+"""The backend that is compiled: reverse mode differentiates inside the forward pass and cannot be."""
 
 
 class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
@@ -42,11 +49,21 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
     :param observation_size: ``n_obs``, checked against the policy's observation space.
     :param action_size: ``d``, checked against the action space.
     :param action_scale: acceleration per unit of action.
-    With ``compile_solve=True`` the solve (everything after the input checks) runs through
-    ``torch.compile`` with the ``"forward"`` backend (reverse mode cannot be compiled: it
-    differentiates inside the forward pass). The first call of each grad mode compiles, which
-    takes seconds (``compile_seconds`` records the first); if compiling fails, the graph warns
-    once and runs eagerly from then on.
+
+    **Speed: ``backend="auto"`` (the default).** Eager calls solve with the ``"reverse"`` backend
+    (the fastest eager one at the envs' batch sizes, docs/benchmarks.md); once the eager solves of
+    one grad mode (rollouts under ``no_grad``, or training with gradients) have taken
+    ``compile_after_seconds`` in all, that mode switches to the ``"forward"`` backend under
+    ``torch.compile``. This is the ski-rental rule: a run pays at most the compile time in eager
+    solves before compiling, so a short run (the main job) never compiles and a long one pays the
+    compile once and then runs at compiled speed; in hindsight it costs at most about twice the
+    better of "never compile" and "compile at once". Where no C++ compiler is found (Inductor
+    needs one on CPU) it never compiles. ``compile_solve=True`` compiles from the first call,
+    ``False`` never. The compiled and eager paths agree to round-off (tests/test_compiled_solve.py);
+    derivatives of any order stay exact: a backward pass that will be differentiated again
+    (``create_graph=True``, NPG's Fisher-vector products, TRPO) recomputes the solve eagerly
+    (:class:`~sb3_rmp2.rmp.compiled_solve.CompiledSolve`). If compiling fails, the graph warns
+    once and runs eagerly from then on. ``compile_seconds`` records the first compiled call.
 
     **Precision.** With ``solve_in_float64=True`` (the default) the task map, the leaf RMPs'
     outputs, the pullback and the resolve run in float64 whatever the policy's dtype, and the
@@ -58,12 +75,17 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
     made the float32 solve singular (``python -m sb3_rmp2.bench.adversarial``, docs/policies.md).
     Observations larger than :attr:`max_observation` in magnitude are refused with a ValueError.
 
-    :param backend: solver backend, see :data:`sb3_rmp2.BACKENDS`.
+    :param backend: ``"auto"`` or a solver backend of :data:`sb3_rmp2.BACKENDS` (then eager unless
+        ``compile_solve=True``, which needs ``"forward"``).
     :param max_action: largest action component after the saturation, in action units, ``>= 1``;
         ``None``: no saturation.
-    :param compile_solve: compile the solve (requires ``backend="forward"``). (Not ``compile``:
-        that name is ``nn.Module.compile``, which an attribute would shadow.)
+    :param compile_solve: ``None`` (the default): compile as ``backend="auto"`` decides (never for
+        a named backend); ``True``: compile from the first call; ``False``: never. (Not
+        ``compile``: that name is ``nn.Module.compile``, which an attribute would shadow.)
     :param solve_in_float64: solve in float64 (see Precision); ``False``: in the observation's dtype.
+    :param compile_after_seconds: with ``backend="auto"``, the eager solve time per grad mode after
+        which that mode compiles: about what compiling it costs (docs/benchmarks.md measures 6–28 s
+        per mode on the development machine, less with torch's on-disk caches warm).
     """
 
     max_observation: float = 1e6
@@ -76,29 +98,52 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
         observation_size: int,
         action_size: int,
         action_scale: float,
-        backend: str = "reverse",
+        backend: str = "auto",
         max_action: float | None = 1.0,
-        compile_solve: bool = False,
+        compile_solve: bool | None = None,
         solve_in_float64: bool = True,
+        compile_after_seconds: float = 20.0,
     ) -> None:
         super().__init__()
-        self.solve_in_float64 = solve_in_float64
-        if compile_solve and backend != "forward":
-            raise ValueError(f"compile_solve=True needs backend='forward' (reverse mode cannot be compiled), got {backend!r}")
-        self.compile_solve = compile_solve
-        self.compile_seconds: float | None = None
-        self._compiled = None
+        if backend != "auto" and backend not in BACKENDS:
+            raise ValueError(f"backend must be 'auto' or one of {sorted(BACKENDS)}, got {backend!r}")
+        if compile_solve and backend not in ("auto", COMPILED_BACKEND):
+            raise ValueError(
+                f"compile_solve=True needs backend='auto' or 'forward' (reverse mode cannot be compiled), got {backend!r}"
+            )
+        if compile_solve not in (None, True, False):
+            raise ValueError(f"compile_solve must be None, True or False, got {compile_solve!r}")
+        if not compile_after_seconds >= 0:
+            raise ValueError(f"compile_after_seconds must be >= 0, got {compile_after_seconds}")
         if max_action is not None and max_action < 1:
             raise ValueError(f"max_action must be >= 1 (the action box) or None, got {max_action}")
-        self.max_action = max_action
-        if backend not in BACKENDS:
-            raise ValueError(f"backend must be one of {sorted(BACKENDS)}, got {backend!r}")
         if action_scale <= 0:
             raise ValueError(f"action_scale must be > 0, got {action_scale}")
+        self.solve_in_float64 = solve_in_float64
+        self.backend = backend
+        self.eager_backend = EAGER_BACKEND if backend == "auto" else backend
+        if compile_solve is None:
+            compile_solve = None if backend == "auto" else False
+        self.compile_solve = compile_solve
+        self.compile_after_seconds = compile_after_seconds
+        self.eager_solve_seconds = {False: 0.0, True: 0.0}
+        """Time spent in eager solves, by grad mode (``torch.is_grad_enabled()``)."""
+        self.compile_seconds: float | None = None
+        self._compiled: CompiledSolve | None = None
+        self.max_action = max_action
         self.observation_size = observation_size
         self.action_size = action_size
         self.action_scale = action_scale
-        self.backend = backend
+
+    def __getstate__(self) -> dict:
+        state = super().__getstate__()  # the compiled function is rebuilt on demand, never pickled
+        return {**state, "_compiled": None}
+
+    def uses_compiled_solve(self, grad_enabled: bool) -> bool:
+        """Whether a call in this grad mode runs the compiled solve (see the class docstring)."""
+        if self.compile_solve is not None:
+            return self.compile_solve
+        return self.eager_solve_seconds[grad_enabled] >= self.compile_after_seconds and compiler_available()
 
     def check_observation(self, observation: torch.Tensor) -> None:
         """Refuse observations the graph cannot read (a robot's graph checks its domain here,
@@ -122,17 +167,22 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
                 f"observation magnitudes must be <= max_observation={self.max_observation:g}; rows {rows[:10]} exceed it"
             )
         self.check_observation(observation)
-        if self.compile_solve:
+        grad_enabled = torch.is_grad_enabled()
+        if self.uses_compiled_solve(grad_enabled):
             return self._compiled_solve(observation)
-        return self.solve(observation)
+        start = time.perf_counter()
+        action = self.solve(observation)
+        self.eager_solve_seconds[grad_enabled] += time.perf_counter() - start
+        return action
 
-    def solve(self, observation: torch.Tensor) -> torch.Tensor:
-        """The action of checked observations, ``(B, n_obs) -> (B, d)``, in the observation's dtype."""
+    def solve(self, observation: torch.Tensor, backend: str | None = None) -> torch.Tensor:
+        """The action of checked observations, ``(B, n_obs) -> (B, d)``, in the observation's dtype,
+        solved eagerly with ``backend`` (default: the graph's eager backend)."""
         dtype = observation.dtype
         if self.solve_in_float64:
             observation = observation.to(torch.float64)
         q, qd, task_map, leaf_rmps = self.build(observation)
-        action = rmp2(task_map, leaf_rmps, q, qd, backend=self.backend) / self.action_scale
+        action = rmp2(task_map, leaf_rmps, q, qd, backend=backend or self.eager_backend) / self.action_scale
         if self.max_action is not None:  # direction-preserving saturation, see the class docstring
             action = action / (action.abs().amax(dim=1, keepdim=True) / self.max_action).clamp(min=1.0)
         return action.to(dtype)
@@ -141,14 +191,7 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
         # Every call may compile (the first of each grad mode, a new shape, a recompile after a
         # guard fails), so every call is guarded: a failure warns once and runs eagerly from then on.
         if self._compiled is None:
-            # No donated buffers: NPG's and TRPO's Fisher-vector products pull back through one mean
-            # several times (backward with retain_graph=True), which a compiled backward with donated
-            # buffers refuses. The setting is process-wide (read when a backward is compiled); it
-            # costs only the memory donation saves.
-            from torch._functorch import config as functorch_config
-
-            functorch_config.donated_buffer = False
-            self._compiled = torch.compile(self.solve, dynamic=True)
+            self._compiled = CompiledSolve(self, functools.partial(self.solve, backend=COMPILED_BACKEND), self.solve)
         start = time.perf_counter()
         try:
             action = self._compiled(observation)

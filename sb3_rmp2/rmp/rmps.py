@@ -114,7 +114,7 @@ class VelocityCap(nn.Module):
     Per coordinate, with the excess ``e = max(0, |xd| - soft_speed)`` and ``s = e / (max_speed -
     soft_speed)``::
 
-        M = diag(mass s^2)        a = -gain sign(xd) e        (s clamped at 10)
+        M = diag(mass s^2)        a = -gain sign(xd) e        (e clamped at 10 (max_speed - soft_speed))
 
     Below ``soft_speed`` the metric is 0, so the RMP has no say in slow motions (a constant metric
     would act as extra inertia on every motion); it grows to ``mass`` at ``max_speed`` and on
@@ -140,13 +140,15 @@ class VelocityCap(nn.Module):
                 f"max_speed={max_speed}, soft_speed={soft_speed}, mass={mass}, gain={gain}"
             )
         self.max_speed, self.soft_speed, self.mass, self.gain = max_speed, soft_speed, mass, gain
+        # Derived once here: arithmetic on these floats inside forward made torch.compile's guards
+        # fail on the frame that created them (torch 2.13, "Guard failed on the same frame").
+        self.band = max_speed - soft_speed
+        self.max_excess = 10.0 * self.band  # 10 bands: far past any real limit, and M, f stay finite
 
     def forward(self, x: torch.Tensor, xd: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """:param x: ``(B, m)`` (unused). :param xd: ``(B, m)``. :return: ``M (B, m, m)``, ``f (B, m)``."""
-        band = self.max_speed - self.soft_speed
-        # Clamped at 10 bands beyond the soft speed: far past any real limit, and M, f stay finite.
-        excess = (xd.abs() - self.soft_speed).clamp(min=0.0, max=10.0 * band)
-        weight = self.mass * (excess / band) ** 2
+        excess = (xd.abs() - self.soft_speed).clamp(min=0.0, max=self.max_excess)
+        weight = self.mass * (excess / self.band) ** 2
         return diagonal_metric(weight), -weight * self.gain * torch.sign(xd) * excess
 
 

@@ -11,6 +11,10 @@ The backends compute the same root RMP ``(M_r, f_r)`` by different automatic dif
 - ``"reverse"``: Algorithm 1 of the paper (reverse accumulation, double backward);
 - ``"forward"``: forward-mode AD (``torch.func.jvp``), compilable with ``torch.compile``;
 - ``"direct"``: Algorithm 4, explicit Jacobians row by row; a reference for tests.
+
+``backend="auto"`` (the default) picks the faster eager backend for the batch size (see
+:func:`auto_backend`). Compiled solves are the business of :class:`sb3_rmp2.rmp.graph.RMPGraph`:
+a module whose task map is fixed, where a compiled function can be reused from call to call.
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ import torch
 from sb3_rmp2.rmp.backends import direct_root_rmp, forward_root_rmp, reverse_root_rmp
 from sb3_rmp2.rmp.contract import LeafRMP, TaskMap, check_state
 
-__all__ = ["BACKENDS", "DEFAULT_DAMPING", "resolve", "rmp2", "root_rmp"]
+__all__ = ["AUTO_FORWARD_BATCH", "BACKENDS", "DEFAULT_DAMPING", "auto_backend", "resolve", "rmp2", "root_rmp"]
 
 RootRMPFunction = Callable[[TaskMap, Sequence[LeafRMP], torch.Tensor, torch.Tensor], tuple[torch.Tensor, torch.Tensor]]
 
@@ -31,6 +35,18 @@ BACKENDS: dict[str, RootRMPFunction] = {
     "forward": forward_root_rmp,
     "direct": direct_root_rmp,
 }
+
+AUTO_FORWARD_BATCH = 2048
+"""From this batch size on, ``backend="auto"`` solves in forward mode. Eager, the reverse backend
+was faster at B <= 1024 (its ~6 backward passes cost less Python overhead than the forward
+backend's nested jvps) and the forward backend at B >= 4096, on the point-robot graph in float32
+and float64, with and without gradients (docs/benchmarks.md)."""
+
+
+def auto_backend(batch_size: int) -> str:
+    """The eager backend ``backend="auto"`` uses for ``batch_size`` samples."""
+    return "forward" if batch_size >= AUTO_FORWARD_BATCH else "reverse"
+
 
 # Tikhonov damping added to M_r before solving. Small against any metric a graph with a damping
 # leaf produces (the point robot's is >= 0.1 I), large enough that an all-zero M_r gives qdd = 0.
@@ -43,7 +59,7 @@ def root_rmp(
     q: torch.Tensor,
     qd: torch.Tensor,
     *,
-    backend: str = "reverse",
+    backend: str = "auto",
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """The root RMP in natural form, before the resolve step.
 
@@ -51,12 +67,14 @@ def root_rmp(
     :param leaf_rmps: L callables ``(x_i (B, m_i), xd_i (B, m_i)) -> (M_i (B, m_i, m_i), f_i (B, m_i))``.
     :param q: configuration, ``(B, d)``.
     :param qd: configuration velocity, ``(B, d)``.
-    :param backend: one of :data:`BACKENDS`.
+    :param backend: ``"auto"`` (:func:`auto_backend`) or one of :data:`BACKENDS`.
     :return: ``M_r (B, d, d)`` and ``f_r (B, d)``.
     """
-    if backend not in BACKENDS:
-        raise ValueError(f"backend must be one of {sorted(BACKENDS)}, got {backend!r}")
+    if backend != "auto" and backend not in BACKENDS:
+        raise ValueError(f"backend must be 'auto' or one of {sorted(BACKENDS)}, got {backend!r}")
     check_state(q, qd)
+    if backend == "auto":
+        backend = auto_backend(q.shape[0])
     if len(leaf_rmps) == 0:
         raise ValueError("leaf_rmps must hold at least one leaf RMP, got an empty sequence")
     return BACKENDS[backend](task_map, leaf_rmps, q, qd)
@@ -101,7 +119,7 @@ def rmp2(
     q: torch.Tensor,
     qd: torch.Tensor,
     *,
-    backend: str = "reverse",
+    backend: str = "auto",
     damping: float = DEFAULT_DAMPING,
 ) -> torch.Tensor:
     """The RMPflow policy computed by RMP² (paper Algorithm 1): ``qdd = M_r^† f_r``.
@@ -116,7 +134,8 @@ def rmp2(
     :param leaf_rmps: L callables ``(x_i (B, m_i), xd_i (B, m_i)) -> (M_i (B, m_i, m_i), f_i (B, m_i))``.
     :param q: configuration, ``(B, d)``.
     :param qd: configuration velocity, ``(B, d)``.
-    :param backend: ``"reverse"`` (paper), ``"forward"`` (compilable) or ``"direct"`` (reference).
+    :param backend: ``"auto"`` (the faster eager backend for the batch size, :func:`auto_backend`),
+        ``"reverse"`` (paper), ``"forward"`` (compilable) or ``"direct"`` (reference).
     :param damping: Tikhonov damping of the resolve step, see :func:`resolve`.
     :return: root acceleration ``qdd (B, d)``.
     """

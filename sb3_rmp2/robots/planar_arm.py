@@ -7,6 +7,7 @@ once and shared by the end-effector leaf and every control point on the links.
 from __future__ import annotations
 
 import itertools
+from typing import Any
 
 import torch
 from torch import nn
@@ -37,7 +38,11 @@ def planar_arm_joint_positions(q: torch.Tensor, link_lengths: torch.Tensor) -> t
     :return: positions of the base, every joint and the end effector, ``(B, n + 1, 2)``.
     """
     angles = torch.cumsum(q, dim=1)
-    steps = link_lengths.unsqueeze(-1) * torch.stack((torch.cos(angles), torch.sin(angles)), dim=-1)  # (B, n, 2)
+    # The lengths are expanded to the batch first: a bare (n,) constant times forward-mode duals
+    # made torch.compile's trace fail under no_grad ("more than one element of the written-to
+    # tensor refers to a single memory location", torch 2.13). An expand copies nothing.
+    lengths = link_lengths.expand_as(angles)
+    steps = torch.stack((lengths * torch.cos(angles), lengths * torch.sin(angles)), dim=-1)  # (B, n, 2)
     base = torch.zeros_like(steps[:, :1])
     return torch.cat((base, torch.cumsum(steps, dim=1)), dim=1)
 
@@ -51,7 +56,8 @@ def planar_arm_link_points(joint_positions: torch.Tensor, fractions: torch.Tenso
     """
     start = joint_positions[:, :-1].unsqueeze(2)  # (B, n, 1, 2)
     end = joint_positions[:, 1:].unsqueeze(2)
-    points = start + fractions.view(1, 1, -1, 1) * (end - start)  # (B, n, P, 2)
+    weights = fractions.view(1, 1, -1, 1).expand(end.shape[0], end.shape[1], -1, 1)  # batched: see above
+    points = start + weights * (end - start)  # (B, n, P, 2)
     return points.reshape(points.shape[0], -1, 2)
 
 
@@ -147,8 +153,8 @@ class PlanarArmGraph(ReachingGraph):
     :param barrier_margin: added to the radii the barriers see; ``None``: :func:`control_point_margin`.
     :param velocity_cap: include the :class:`VelocityCap` leaf.
     :param velocity_cap_kwargs: its arguments (``max_speed`` defaults to the spec's ``max_joint_speed``).
-    :param backend: solver backend. :param max_action: see :class:`RMPGraph`.
-    :param compile_solve: see :class:`RMPGraph`. :param solve_in_float64: see :class:`RMPGraph`.
+    :param solver_options: ``backend``, ``max_action``, ``compile_solve``, ``solve_in_float64``,
+        ``compile_after_seconds`` of :class:`RMPGraph`.
     """
 
     spec_class = PlanarArmSpec
@@ -164,23 +170,10 @@ class PlanarArmGraph(ReachingGraph):
         barrier_margin: float | None = None,
         velocity_cap: bool = True,
         velocity_cap_kwargs: dict | None = None,
-        backend: str = "reverse",
-        max_action: float | None = 1.0,
-        compile_solve: bool = False,
-        solve_in_float64: bool = True,
+        **solver_options: Any,
     ) -> None:
-        super().__init__(
-            PlanarArmSpec() if spec is None else spec,
-            goal_rmp,
-            goal_rmp_kwargs,
-            barrier_kwargs,
-            damping_kwargs,
-            backend,
-            max_action,
-            compile_solve,
-            solve_in_float64,
-        )
-        spec = self.spec
+        spec = PlanarArmSpec() if spec is None else spec
+        super().__init__(spec, goal_rmp, goal_rmp_kwargs, barrier_kwargs, damping_kwargs, **solver_options)
         if barrier_margin is not None and barrier_margin < 0:
             raise ValueError(f"barrier_margin must be >= 0 or None, got {barrier_margin}")
         margin = control_point_margin(tuple(fractions), spec.link_length)

@@ -8,6 +8,8 @@ names its configurations. The task map is the identity on the position (plus dis
 
 from __future__ import annotations
 
+from typing import Any
+
 import torch
 from torch import nn
 
@@ -111,11 +113,9 @@ class PointReachGraph(ReachingGraph):
     :param goal_rmp_kwargs: arguments of :class:`LearnedGoalRMP` or :class:`GoalAttractor`.
     :param barrier_kwargs: arguments of :class:`CollisionBarrier`.
     :param damping_kwargs: arguments of :class:`Damping`.
-    :param backend: solver backend.
-    :param max_action: clamp of the action, see :class:`RMPGraph`.
-    :param compile_solve: compile the solve, see :class:`RMPGraph`.
     :param barrier_layout: one leaf for all obstacles or one each, see :func:`point_robot_graph`.
-    :param solve_in_float64: see :class:`RMPGraph`.
+    :param solver_options: ``backend``, ``max_action``, ``compile_solve``, ``solve_in_float64``,
+        ``compile_after_seconds`` of :class:`RMPGraph`.
     """
 
     spec_class = PointReachSpec
@@ -127,25 +127,12 @@ class PointReachGraph(ReachingGraph):
         goal_rmp_kwargs: dict | None = None,
         barrier_kwargs: dict | None = None,
         damping_kwargs: dict | None = None,
-        backend: str = "reverse",
-        max_action: float | None = 1.0,
-        compile_solve: bool = False,
         barrier_layout: str = "joint",
-        solve_in_float64: bool = True,
+        **solver_options: Any,
     ) -> None:
         if barrier_layout not in BARRIER_LAYOUTS:
             raise ValueError(f"barrier_layout must be one of {BARRIER_LAYOUTS}, got {barrier_layout!r}")
-        super().__init__(
-            spec,
-            goal_rmp,
-            goal_rmp_kwargs,
-            barrier_kwargs,
-            damping_kwargs,
-            backend,
-            max_action,
-            compile_solve,
-            solve_in_float64,
-        )
+        super().__init__(spec, goal_rmp, goal_rmp_kwargs, barrier_kwargs, damping_kwargs, **solver_options)
         self.barrier_layout = barrier_layout
 
     def build(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, TaskMap, list[LeafRMP]]:

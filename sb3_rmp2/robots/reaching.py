@@ -110,16 +110,11 @@ class ReachingGraph(RMPGraph):
         goal_rmp_kwargs: dict | None,
         barrier_kwargs: dict | None,
         damping_kwargs: dict | None,
-        backend: str,
-        max_action: float | None,
-        compile_solve: bool,
-        solve_in_float64: bool,
+        **solver_options: Any,
     ) -> None:
         if not isinstance(spec, self.spec_class):
             raise TypeError(f"spec must be a {self.spec_class.__name__}, got {type(spec).__name__}")
-        super().__init__(
-            spec.size, spec.configuration_dim, spec.action_scale, backend, max_action, compile_solve, solve_in_float64
-        )
+        super().__init__(spec.size, spec.configuration_dim, spec.action_scale, **solver_options)
         self.spec = spec
         self.goal_rmp, self.barrier, self.damping = make_leaf_rmps(
             goal_rmp, goal_rmp_kwargs, barrier_kwargs, damping_kwargs, goal_dim=spec.workspace_dim
