@@ -37,21 +37,23 @@ def compile_calls(monkeypatch):
     return calls
 
 
-def test_auto_compiles_a_grad_mode_once_its_eager_solves_took_compile_after_seconds(compile_calls):
-    graph = PointReachGraph(compile_after_seconds=1e-9)  # any eager call pays it
+def test_auto_compiles_once_the_eager_solves_took_compile_after_seconds(compile_calls):
+    graph = PointReachGraph(compile_after_seconds=0.05)
     assert graph.backend == "auto" and graph.eager_backend == "reverse" and graph.compile_solve is None
     obs = observations(4)
+    calls = 0
+    while not graph.uses_compiled_solve():
+        with torch.no_grad():
+            graph(obs)
+        graph(obs).sum().backward()  # both grad modes count towards the threshold
+        calls += 2
+    assert compile_calls == [] and graph.eager_solve_seconds >= 0.05 and calls >= 2
     with torch.no_grad():
-        assert not graph.uses_compiled_solve(False)
-        graph(obs)  # eager, and now past the threshold
-        assert graph.uses_compiled_solve(False) and not graph.uses_compiled_solve(True)
-        assert graph.eager_solve_seconds[True] == 0.0
         graph(obs)
     assert len(compile_calls) == 1 and compile_calls[0].keywords == dict(backend="forward")
-    spent = graph.eager_solve_seconds[False]
-    graph(obs).sum().backward()  # the grad mode counts on its own: still eager
-    assert graph.eager_solve_seconds[False] == spent and graph.eager_solve_seconds[True] > 0
-    assert graph.uses_compiled_solve(True)
+    spent = graph.eager_solve_seconds
+    graph(obs).sum().backward()
+    assert graph.eager_solve_seconds == spent  # compiled calls are not counted
 
 
 def test_auto_stays_eager_below_the_threshold_and_without_a_compiler(compile_calls, monkeypatch):
@@ -61,7 +63,7 @@ def test_auto_stays_eager_below_the_threshold_and_without_a_compiler(compile_cal
     monkeypatch.setattr(graph_module, "compiler_available", lambda: False)
     never = PointReachGraph(compile_after_seconds=0.0)
     never(observations(2))
-    assert compile_calls == [] and not never.uses_compiled_solve(True)
+    assert compile_calls == [] and not never.uses_compiled_solve()
     named = PointReachGraph(backend="forward")
     assert named.compile_solve is False and named.eager_backend == "forward"
 

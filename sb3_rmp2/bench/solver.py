@@ -67,7 +67,10 @@ def point_methods(goal_rmp, scene, compiled_forward):
     q, qd, goal, centers, radii, active = scene
     barrier, damping = CollisionBarrier(), Damping()
     graph = point_robot_graph(goal_rmp, goal, centers, radii, active, barrier, damping)
-    methods = {backend: (lambda backend=backend: rmp2(*graph, q, qd, backend=backend)) for backend in ("reverse", "forward")}
+    methods = {
+        name: (lambda backend=backend: rmp2(*graph, q, qd, backend=backend))
+        for name, backend in (("auto (rmp2 default)", "auto"), ("reverse", "reverse"), ("forward", "forward"))
+    }
     methods["forward+compile"] = lambda: compiled_forward(q, qd, goal, centers, radii, active)
     methods["direct"] = lambda: rmp2(*graph, q, qd, backend="direct")
     methods["rmpflow"] = lambda: rmpflow(point_tree(goal_rmp, goal, centers, radii, active, barrier, damping), q, qd)
@@ -196,9 +199,13 @@ def leaf_scaling(counts, batch, repeats) -> dict:
         scene = point_scene(batch, count, torch.float32)
         methods = point_methods(goal_rmp, scene, compiled_forward=None)
         methods.pop("forward+compile")
+        methods.pop("auto (rmp2 default)")  # the reverse backend at this batch size
         q, qd, goal, centers, radii, active = scene
         per_obstacle = point_robot_graph(goal_rmp, goal, centers, radii, active, CollisionBarrier(), Damping(), "per_obstacle")
-        methods = {"reverse, per-obstacle leaves": lambda graph=per_obstacle, q=q, qd=qd: rmp2(*graph, q, qd), **methods}
+        methods = {
+            "reverse, per-obstacle leaves": lambda graph=per_obstacle, q=q, qd=qd: rmp2(*graph, q, qd, backend="reverse"),
+            **methods,
+        }
         results[count] = measure_with_memory(methods, repeats, explicit=count <= EXPLICIT_LIMIT["leaves"])
     print_scaling("obstacles", results)
     return results

@@ -51,17 +51,18 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
     :param action_scale: acceleration per unit of action.
 
     **Speed: ``backend="auto"`` (the default).** Eager calls solve with the ``"reverse"`` backend
-    (the fastest eager one at the envs' batch sizes, docs/benchmarks.md); once the eager solves of
-    one grad mode (rollouts under ``no_grad``, or training with gradients) have taken
-    ``compile_after_seconds`` in all, that mode switches to the ``"forward"`` backend under
-    ``torch.compile``. This is the ski-rental rule: a run pays at most the compile time in eager
-    solves before compiling, so a short run (the main job) never compiles and a long one pays the
-    compile once and then runs at compiled speed; in hindsight it costs at most about twice the
-    better of "never compile" and "compile at once". Where no C++ compiler is found (Inductor
-    needs one on CPU) it never compiles. ``compile_solve=True`` compiles from the first call,
-    ``False`` never. The compiled and eager paths agree to round-off (tests/test_compiled_solve.py);
-    derivatives of any order stay exact: a backward pass that will be differentiated again
-    (``create_graph=True``, NPG's Fisher-vector products, TRPO) recomputes the solve eagerly
+    (the fastest eager one at the envs' batch sizes, docs/benchmarks.md); once the eager solves
+    have taken ``compile_after_seconds`` in all, the graph switches to the ``"forward"`` backend
+    under ``torch.compile`` (each grad mode compiles on its next call). This is the ski-rental
+    rule: a run pays at most about the compile time in eager solves before compiling, so a short
+    run (the main job) never compiles and a long one pays the compile once and then runs at
+    compiled speed; in hindsight it costs at most about twice the better of "never compile" and
+    "compile at once". Only forward passes are timed, so backward passes make the switch come
+    later, not earlier. Where no C++ compiler is found (Inductor needs one on CPU) it never
+    compiles. ``compile_solve=True`` compiles from the first call, ``False`` never. The compiled
+    and eager paths agree to round-off (tests/test_compiled_solve.py); derivatives of any order
+    stay exact: a backward pass that will be differentiated again (``create_graph=True``, NPG's
+    Fisher-vector products, TRPO) recomputes the solve eagerly
     (:class:`~sb3_rmp2.rmp.compiled_solve.CompiledSolve`). If compiling fails, the graph warns
     once and runs eagerly from then on. ``compile_seconds`` records the first compiled call.
 
@@ -83,9 +84,8 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
         a named backend); ``True``: compile from the first call; ``False``: never. (Not
         ``compile``: that name is ``nn.Module.compile``, which an attribute would shadow.)
     :param solve_in_float64: solve in float64 (see Precision); ``False``: in the observation's dtype.
-    :param compile_after_seconds: with ``backend="auto"``, the eager solve time per grad mode after
-        which that mode compiles: about what compiling it costs (docs/benchmarks.md measures 6–28 s
-        per mode on the development machine, less with torch's on-disk caches warm).
+    :param compile_after_seconds: with ``backend="auto"``, the eager solve time after which the
+        graph compiles: about what compiling costs (docs/benchmarks.md).
     """
 
     max_observation: float = 1e6
@@ -126,8 +126,8 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
             compile_solve = None if backend == "auto" else False
         self.compile_solve = compile_solve
         self.compile_after_seconds = compile_after_seconds
-        self.eager_solve_seconds = {False: 0.0, True: 0.0}
-        """Time spent in eager solves, by grad mode (``torch.is_grad_enabled()``)."""
+        self.eager_solve_seconds = 0.0
+        """Time spent in the forward passes of eager solves."""
         self.compile_seconds: float | None = None
         self._compiled: CompiledSolve | None = None
         self.max_action = max_action
@@ -139,11 +139,11 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
         state = super().__getstate__()  # the compiled function is rebuilt on demand, never pickled
         return {**state, "_compiled": None}
 
-    def uses_compiled_solve(self, grad_enabled: bool) -> bool:
-        """Whether a call in this grad mode runs the compiled solve (see the class docstring)."""
+    def uses_compiled_solve(self) -> bool:
+        """Whether the next call runs the compiled solve (see the class docstring)."""
         if self.compile_solve is not None:
             return self.compile_solve
-        return self.eager_solve_seconds[grad_enabled] >= self.compile_after_seconds and compiler_available()
+        return self.eager_solve_seconds >= self.compile_after_seconds and compiler_available()
 
     def check_observation(self, observation: torch.Tensor) -> None:
         """Refuse observations the graph cannot read (a robot's graph checks its domain here,
@@ -167,12 +167,11 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
                 f"observation magnitudes must be <= max_observation={self.max_observation:g}; rows {rows[:10]} exceed it"
             )
         self.check_observation(observation)
-        grad_enabled = torch.is_grad_enabled()
-        if self.uses_compiled_solve(grad_enabled):
+        if self.uses_compiled_solve():
             return self._compiled_solve(observation)
         start = time.perf_counter()
         action = self.solve(observation)
-        self.eager_solve_seconds[grad_enabled] += time.perf_counter() - start
+        self.eager_solve_seconds += time.perf_counter() - start
         return action
 
     def solve(self, observation: torch.Tensor, backend: str | None = None) -> torch.Tensor:

@@ -1,0 +1,109 @@
+"""Training throughput with default settings: RMP2Policy against MlpPolicy, PPO and NPG, both robots.
+
+``python -m sb3_rmp2.bench.training_speed [--algorithms ppo npg] [--envs ...] [--iterations 5]``
+builds each model exactly as ``train.py`` does with its defaults (32 robots x 100 steps per
+iteration; NPG: 10 CG steps, value fit 10 epochs of 128; PPO: 10 epochs of minibatch 400) and
+trains it one iteration at a time, in one process on one torch thread, the policies one after
+another. For RMP2Policy (``backend="auto"``) it trains until the graph has switched to the
+compiled solve, then times ``--iterations`` more (the first of which compile). Printed per row: the first iteration, the
+eager iterations before the switch (mean), the two iterations in which it compiled, and the
+steady state (median), iteration times relative to MlpPolicy's steady state.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+DEFAULT_ENVS = ("sb3_rmp2/PointReach-v0", "sb3_rmp2/PlanarArmReach-v0")
+
+
+def iteration_times(model, steps_per_iteration: int, iterations: int) -> list[float]:
+    times = []
+    for _ in range(iterations):
+        start = time.perf_counter()
+        model.learn(steps_per_iteration, reset_num_timesteps=False)
+        times.append(time.perf_counter() - start)
+    return times
+
+
+def measure(algorithm: str, policy: str, env_id: str, iterations: int, max_switch_iterations: int) -> dict:
+    from sb3_rmp2.training import TrainConfig, make_env, make_model
+
+    config = TrainConfig(algorithm=algorithm, policy=policy, env=env_id, progress_bar=False)
+    steps = config.n_envs * config.n_steps
+    with tempfile.TemporaryDirectory() as directory:
+        model = make_model(config, 0, make_env(config, 0), Path(directory))
+        first = iteration_times(model, steps, 1)[0]
+        before_switch: list[float] = []
+        graph = getattr(model.policy, "graph", None)
+        if graph is not None:
+            while not graph.uses_compiled_solve():
+                if len(before_switch) == max_switch_iterations:
+                    break
+                before_switch += iteration_times(model, steps, 1)
+            # The threshold is crossed inside the last of those; a grad mode not called after
+            # that compiles in the next iteration, so it belongs to the switch too.
+            switch = before_switch[-1:] + iteration_times(model, steps, 1) if before_switch else []
+        steady = iteration_times(model, steps, iterations)
+    compiled = graph is not None and graph.uses_compiled_solve()
+    return dict(
+        first=first,
+        before_switch=before_switch[:-1],
+        switch=sum(switch) if graph is not None else None,
+        steady=float(np.median(steady)),
+        steps=steps,
+        compiled=compiled,
+        compile_seconds=None if graph is None else graph.compile_seconds,
+    )
+
+
+def print_table(algorithm: str, env_id: str, rows: dict[str, dict]) -> None:
+    base = rows["MlpPolicy"]["steady"]
+    print(f"\n### {algorithm.upper()} on {env_id}, default settings ({rows['MlpPolicy']['steps']} env steps per iteration)\n")
+    print(
+        "| policy | first iteration (s) | eager iterations after the first: count, mean s (x MLP) "
+        "| the two iterations that compiled, total (s) | steady state s per iteration (x MLP) |"
+    )
+    print("|---|---|---|---|---|")
+    for label, row in rows.items():
+        eager = row["before_switch"]
+        if label == "MlpPolicy":
+            eager_cell, switch_cell = "-", "-"
+        elif eager:
+            mean = float(np.mean(eager))
+            eager_cell, switch_cell = f"{len(eager)}, {mean:.2f} ({mean / base:.2f}x)", f"{row['switch']:.1f}"
+        else:
+            eager_cell, switch_cell = "0", f"{row['switch']:.1f}"
+        note = "" if label == "MlpPolicy" or row["compiled"] else " (not compiled)"
+        steady = f"{row['steady']:.2f} ({row['steady'] / base:.2f}x)"
+        print(f"| {label}{note} | {row['first']:.2f} | {eager_cell} | {switch_cell} | {steady} |")
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--algorithms", nargs="+", default=["ppo", "npg"], choices=["ppo", "npg"])
+    parser.add_argument("--envs", nargs="+", default=list(DEFAULT_ENVS))
+    parser.add_argument("--iterations", type=int, default=5, help="steady-state iterations timed")
+    parser.add_argument(
+        "--max-switch-iterations", type=int, default=300, help="give up waiting for the compiled solve after this many"
+    )
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} thread")
+    for algorithm in args.algorithms:
+        for env_id in args.envs:
+            rows = {
+                label: measure(algorithm, policy, env_id, args.iterations, args.max_switch_iterations)
+                for label, policy in (("MlpPolicy", "nn"), ("RMP2Policy", "rmp2"))
+            }
+            print_table(algorithm, env_id, rows)
+
+
+if __name__ == "__main__":
+    main()
