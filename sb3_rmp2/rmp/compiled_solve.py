@@ -10,6 +10,7 @@ derivative of every order is exact, and only higher-order ones pay eager speed.
 
 from __future__ import annotations
 
+import functools
 import os
 import shutil
 import warnings
@@ -23,6 +24,7 @@ __all__ = ["CompiledSolve", "compiler_available"]
 SolveFunction = Callable[[torch.Tensor], torch.Tensor]
 
 
+@functools.cache  # asked before every eager call of an auto graph; the answer does not change
 def compiler_available() -> bool:
     """Whether ``torch.compile`` can generate CPU code here: Inductor needs a C++ compiler."""
     candidates = [os.environ.get("CXX"), "c++", "g++", "clang++"]
@@ -47,12 +49,15 @@ class CompiledSolve:
 
         functorch_config.donated_buffer = False
         self.module = module
+        # Listed once: module.parameters() walks the module tree, ~70 us a call, paid on every
+        # rollout step otherwise. (Module.to() and load_state_dict keep the Parameter objects.)
+        self.parameters = list(module.parameters())
         self.compiled = torch.compile(solve, dynamic=True)
         self.eager_solve = eager_solve
         self.backward_failed = False
 
     def trainable_parameters(self) -> list[nn.Parameter]:
-        return [parameter for parameter in self.module.parameters() if parameter.requires_grad]
+        return [parameter for parameter in self.parameters if parameter.requires_grad]
 
     def __call__(self, observation: torch.Tensor) -> torch.Tensor:
         parameters = self.trainable_parameters()
