@@ -1,14 +1,20 @@
 """Latency, gradients, scaling and training throughput of the RMP² solvers.
 
-``python -m sb3_rmp2.bench [--quick] [--out DIR]`` (or ``python -m sb3_rmp2.bench.solver``) prints
-tables and writes ``scaling.png`` under ``--out``. Every number in a table comes from one run, all
-methods timed side by side on one torch thread; ratios are against the closed form of the same
-batch and dtype. Timings are medians of repeated calls after warm-up.
+``python -m sb3_rmp2.bench [--quick] [--out DIR] [--only PART ...] [--official PATH --tf-python PY]``
+(or ``python -m sb3_rmp2.bench.solver``) prints tables and writes ``scaling.png`` under ``--out``.
+Parts: ``latency``, ``gradients``, ``leaves``, ``depth``, ``ppo`` (PPO with each backend forced),
+and, from their own modules, ``training`` (:mod:`sb3_rmp2.bench.training_speed`: default settings,
+PPO and NPG, both robots), ``first-call`` (:mod:`sb3_rmp2.bench.first_call`) and ``official``
+(:mod:`sb3_rmp2.bench.official_tf`, the paper's TensorFlow code; needs ``--official``). Every
+number in a table comes from one run, all methods timed side by side on one torch thread; ratios
+are against the closed form of the same batch and dtype. Timings are medians of repeated calls
+after warm-up.
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -326,14 +332,17 @@ def plot_scaling(leaves: dict, depth: dict, path: Path) -> None:
     plt.close(figure)
 
 
+PARTS = ("latency", "gradients", "leaves", "depth", "ppo", "training", "first-call", "official")
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="small sizes, for a smoke run")
     parser.add_argument("--out", type=Path, default=Path("runs/bench"))
     parser.add_argument("--repeats", type=int, default=50)
-    parser.add_argument(
-        "--only", choices=["latency", "gradients", "leaves", "depth", "ppo"], nargs="+", help="run only these parts"
-    )
+    parser.add_argument("--only", choices=PARTS, nargs="+", help="run only these parts")
+    parser.add_argument("--official", help="checkout of UWRobotLearning/rmp2, for the 'official' part")
+    parser.add_argument("--tf-python", default=sys.executable, help="a python with tensorflow, for the 'official' part")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     # Each (batch, dtype, grad mode) is its own compiled graph of one function; allow them all.
@@ -341,7 +350,7 @@ def main(argv: list[str] | None = None) -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     print(f"torch {torch.__version__}, 1 thread")
     quick = args.quick
-    parts = set(args.only or ["latency", "gradients", "leaves", "depth", "ppo"])
+    parts = set(args.only or PARTS)
     leaves = depth = None
     if "latency" in parts:
         latency_table(
@@ -357,6 +366,24 @@ def main(argv: list[str] | None = None) -> None:
         depth = depth_scaling([2, 4] if quick else [2, 4, 8, 16, 32, 64], 8 if quick else 64, 3 if quick else 20)
     if "ppo" in parts:
         ppo_throughput(1 if quick else 5)
+    if "training" in parts:
+        from sb3_rmp2.bench import training_speed
+
+        print("\n## Training throughput with default settings")
+        training_speed.main(["--iterations", "1", "--max-switch-iterations", "1"] if quick else [])
+    if "first-call" in parts:
+        from sb3_rmp2.bench import first_call
+
+        print("\n## First iteration and first compiled call, cold and warm")
+        first_call.main(["--envs", "sb3_rmp2/PointReach-v0"] if quick else [])
+    if "official" in parts:
+        if args.official is None:
+            print("\n(the 'official' part needs --official PATH, a checkout of UWRobotLearning/rmp2: skipped)")
+        else:
+            from sb3_rmp2.bench import official_tf
+
+            print("\n## The official TensorFlow RMP² beside ours")
+            official_tf.main(["--official", args.official, "--tf-python", args.tf_python])
     if leaves is None or depth is None:
         return
     plot_scaling(leaves, depth, args.out / "scaling.png")

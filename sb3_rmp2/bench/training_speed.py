@@ -41,21 +41,21 @@ def measure(algorithm: str, policy: str, env_id: str, iterations: int, max_switc
         model = make_model(config, 0, make_env(config, 0), Path(directory))
         first = iteration_times(model, steps, 1)[0]
         before_switch: list[float] = []
+        switch: list[float] = []
         graph = getattr(model.policy, "graph", None)
         if graph is not None:
-            while not graph.uses_compiled_solve():
-                if len(before_switch) == max_switch_iterations:
-                    break
+            while not graph.uses_compiled_solve() and len(before_switch) < max_switch_iterations:
                 before_switch += iteration_times(model, steps, 1)
-            # The threshold is crossed inside the last of those; a grad mode not called after
-            # that compiles in the next iteration, so it belongs to the switch too.
-            switch = before_switch[-1:] + iteration_times(model, steps, 1) if before_switch else []
+            if graph.uses_compiled_solve() and before_switch:
+                # The threshold is crossed inside the last of those; a grad mode not called after
+                # that compiles in the next iteration, so both belong to the switch.
+                switch = [before_switch.pop(), *iteration_times(model, steps, 1)]
         steady = iteration_times(model, steps, iterations)
     compiled = graph is not None and graph.uses_compiled_solve()
     return dict(
         first=first,
-        before_switch=before_switch[:-1],
-        switch=sum(switch) if graph is not None else None,
+        before_switch=before_switch,
+        switch=sum(switch) if switch else None,
         steady=float(np.median(steady)),
         steps=steps,
         compiled=compiled,
@@ -75,17 +75,16 @@ def print_table(algorithm: str, env_id: str, rows: dict[str, dict]) -> None:
         eager = row["before_switch"]
         if label == "MlpPolicy":
             eager_cell, switch_cell = "-", "-"
-        elif eager:
-            mean = float(np.mean(eager))
-            eager_cell, switch_cell = f"{len(eager)}, {mean:.2f} ({mean / base:.2f}x)", f"{row['switch']:.1f}"
         else:
-            eager_cell, switch_cell = "0", f"{row['switch']:.1f}"
+            mean = float(np.mean(eager)) if eager else float("nan")
+            eager_cell = f"{len(eager)}, {mean:.2f} ({mean / base:.2f}x)"
+            switch_cell = "-" if row["switch"] is None else f"{row['switch']:.1f}"
         note = "" if label == "MlpPolicy" or row["compiled"] else " (not compiled)"
         steady = f"{row['steady']:.2f} ({row['steady'] / base:.2f}x)"
         print(f"| {label}{note} | {row['first']:.2f} | {eager_cell} | {switch_cell} | {steady} |")
 
 
-def main(argv: list[str] | None = None) -> None:
+def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--algorithms", nargs="+", default=["ppo", "npg"], choices=["ppo", "npg"])
     parser.add_argument("--envs", nargs="+", default=list(DEFAULT_ENVS))
@@ -96,6 +95,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     print(f"torch {torch.__version__}, {torch.get_num_threads()} thread")
+    tables = {}
     for algorithm in args.algorithms:
         for env_id in args.envs:
             rows = {
@@ -103,6 +103,8 @@ def main(argv: list[str] | None = None) -> None:
                 for label, policy in (("MlpPolicy", "nn"), ("RMP2Policy", "rmp2"))
             }
             print_table(algorithm, env_id, rows)
+            tables[(algorithm, env_id)] = rows
+    return tables
 
 
 if __name__ == "__main__":
