@@ -52,7 +52,10 @@ class CompiledSolve:
         # Listed once: module.parameters() walks the module tree, ~70 us a call, paid on every
         # rollout step otherwise. (Module.to() and load_state_dict keep the Parameter objects.)
         self.parameters = list(module.parameters())
-        self.compiled = torch.compile(solve, dynamic=True)
+        # Static shapes: forward-mode AD specialises the batch size of its dual tensors anyway
+        # (torch 2.13 adds a guard "batch == 32" at the first broadcast), so dynamic=True
+        # recompiled every new batch size all the same, in 18 s instead of 11 s (first_call).
+        self.compiled = torch.compile(solve, dynamic=False)
         self.eager_solve = eager_solve
         self.backward_failed = False
 

@@ -38,10 +38,11 @@ def planar_arm_joint_positions(q: torch.Tensor, link_lengths: torch.Tensor) -> t
     :return: positions of the base, every joint and the end effector, ``(B, n + 1, 2)``.
     """
     angles = torch.cumsum(q, dim=1)
-    # The lengths are expanded to the batch first: a bare (n,) constant times forward-mode duals
-    # made torch.compile's trace fail under no_grad ("more than one element of the written-to
-    # tensor refers to a single memory location", torch 2.13). An expand copies nothing.
-    lengths = link_lengths.expand_as(angles)
+    # The lengths enter as a function of q (with a zero derivative): a constant multiplied with
+    # forward-mode duals made torch.compile's trace fail ("more than one element of the
+    # written-to tensor refers to a single memory location", torch 2.13, as a bare (n,) tensor
+    # and as one expanded to the batch, each in one grad mode). Values are unchanged.
+    lengths = angles * 0 + link_lengths
     steps = torch.stack((lengths * torch.cos(angles), lengths * torch.sin(angles)), dim=-1)  # (B, n, 2)
     base = torch.zeros_like(steps[:, :1])
     return torch.cat((base, torch.cumsum(steps, dim=1)), dim=1)
@@ -56,7 +57,7 @@ def planar_arm_link_points(joint_positions: torch.Tensor, fractions: torch.Tenso
     """
     start = joint_positions[:, :-1].unsqueeze(2)  # (B, n, 1, 2)
     end = joint_positions[:, 1:].unsqueeze(2)
-    weights = fractions.view(1, 1, -1, 1).expand(end.shape[0], end.shape[1], -1, 1)  # batched: see above
+    weights = (end - start)[..., :1] * 0 + fractions.view(1, 1, -1, 1)  # a function of q: see above
     points = start + weights * (end - start)  # (B, n, P, 2)
     return points.reshape(points.shape[0], -1, 2)
 
