@@ -32,42 +32,46 @@ def iteration_times(model, steps_per_iteration: int, iterations: int) -> list[fl
     return times
 
 
-def measure(algorithm: str, policy: str, env_id: str, iterations: int, max_switch_iterations: int) -> dict:
+def measure(algorithm: str, env_id: str, iterations: int, max_switch_iterations: int) -> dict[str, dict]:
+    """Both policies' rows of one table. MlpPolicy's eager-phase iterations run interleaved with
+    RMP2Policy's, and the steady-state iterations alternate between the two models, so that
+    whatever else the machine does slows both alike."""
     from sb3_rmp2.training import TrainConfig, make_env, make_model
 
-    config = TrainConfig(algorithm=algorithm, policy=policy, env=env_id, progress_bar=False)
-    steps = config.n_envs * config.n_steps
     with tempfile.TemporaryDirectory() as directory:
-        model = make_model(config, 0, make_env(config, 0), Path(directory))
-        first = iteration_times(model, steps, 1)[0]
-        before_switch: list[float] = []
+        models, rows = {}, {}
+        for label, policy in (("MlpPolicy", "nn"), ("RMP2Policy", "rmp2")):
+            config = TrainConfig(algorithm=algorithm, policy=policy, env=env_id, progress_bar=False)
+            models[label] = make_model(config, 0, make_env(config, 0), Path(directory) / policy)
+            steps = config.n_envs * config.n_steps
+            rows[label] = dict(first=iteration_times(models[label], steps, 1)[0], steps=steps, before_switch=[])
+        mlp, rmp2 = models["MlpPolicy"], models["RMP2Policy"]
+        graph = rmp2.policy.graph
         switch: list[float] = []
-        graph = getattr(model.policy, "graph", None)
-        if graph is not None:
-            while not graph.uses_compiled_solve() and len(before_switch) < max_switch_iterations:
-                before_switch += iteration_times(model, steps, 1)
-            if graph.uses_compiled_solve() and before_switch:
-                # The threshold is crossed inside the last of those; a grad mode not called after
-                # that compiles in the next iteration, so both belong to the switch.
-                switch = [before_switch.pop(), *iteration_times(model, steps, 1)]
-        steady = iteration_times(model, steps, iterations)
-    compiled = graph is not None and graph.uses_compiled_solve()
-    return dict(
-        first=first,
-        before_switch=before_switch,
-        switch=sum(switch) if switch else None,
-        steady=float(np.median(steady)),
-        steps=steps,
-        compiled=compiled,
-        compile_seconds=None if graph is None else graph.compile_seconds,
-    )
+        while not graph.uses_compiled_solve() and len(rows["RMP2Policy"]["before_switch"]) < max_switch_iterations:
+            rows["RMP2Policy"]["before_switch"] += iteration_times(rmp2, steps, 1)
+            rows["MlpPolicy"]["before_switch"] += iteration_times(mlp, steps, 1)
+        if graph.uses_compiled_solve() and rows["RMP2Policy"]["before_switch"]:
+            # The threshold is crossed inside the last of those; a grad mode not called after
+            # that compiles in the next iteration, so both belong to the switch.
+            switch = [rows["RMP2Policy"]["before_switch"].pop(), *iteration_times(rmp2, steps, 1)]
+        steady: dict[str, list[float]] = {"MlpPolicy": [], "RMP2Policy": []}
+        for _ in range(iterations):
+            for label, model in models.items():
+                steady[label] += iteration_times(model, steps, 1)
+    for label, row in rows.items():
+        row["steady"] = float(np.median(steady[label]))
+    rows["RMP2Policy"].update(switch=sum(switch) if switch else None, compiled=graph.uses_compiled_solve())
+    return rows
 
 
 def print_table(algorithm: str, env_id: str, rows: dict[str, dict]) -> None:
     base = rows["MlpPolicy"]["steady"]
+    mlp_eager = rows["MlpPolicy"]["before_switch"]
+    base_eager = float(np.median(mlp_eager)) if mlp_eager else base
     print(f"\n### {algorithm.upper()} on {env_id}, default settings ({rows['MlpPolicy']['steps']} env steps per iteration)\n")
     print(
-        "| policy | first iteration (s) | eager iterations after the first: count, mean s (x MLP) "
+        "| policy | first iteration (s) | eager iterations after the first: count, mean s (x MLP's, interleaved) "
         "| the two iterations that compiled, total (s) | steady state s per iteration (x MLP) |"
     )
     print("|---|---|---|---|---|")
@@ -77,7 +81,7 @@ def print_table(algorithm: str, env_id: str, rows: dict[str, dict]) -> None:
             eager_cell, switch_cell = "-", "-"
         else:
             mean = float(np.mean(eager)) if eager else float("nan")
-            eager_cell = f"{len(eager)}, {mean:.2f} ({mean / base:.2f}x)"
+            eager_cell = f"{len(eager)}, {mean:.2f} ({mean / base_eager:.2f}x)"
             switch_cell = "-" if row["switch"] is None else f"{row['switch']:.1f}"
         note = "" if label == "MlpPolicy" or row["compiled"] else " (not compiled)"
         steady = f"{row['steady']:.2f} ({row['steady'] / base:.2f}x)"
@@ -88,7 +92,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--algorithms", nargs="+", default=["ppo", "npg"], choices=["ppo", "npg"])
     parser.add_argument("--envs", nargs="+", default=list(DEFAULT_ENVS))
-    parser.add_argument("--iterations", type=int, default=5, help="steady-state iterations timed")
+    parser.add_argument("--iterations", type=int, default=10, help="steady-state iterations timed, per policy")
     parser.add_argument(
         "--max-switch-iterations", type=int, default=300, help="give up waiting for the compiled solve after this many"
     )
@@ -98,10 +102,7 @@ def main(argv: list[str] | None = None) -> dict:
     tables = {}
     for algorithm in args.algorithms:
         for env_id in args.envs:
-            rows = {
-                label: measure(algorithm, policy, env_id, args.iterations, args.max_switch_iterations)
-                for label, policy in (("MlpPolicy", "nn"), ("RMP2Policy", "rmp2"))
-            }
+            rows = measure(algorithm, env_id, args.iterations, args.max_switch_iterations)
             print_table(algorithm, env_id, rows)
             tables[(algorithm, env_id)] = rows
     return tables
