@@ -41,12 +41,16 @@ def test_auto_compiles_once_the_eager_solves_took_compile_after_seconds(compile_
     graph = PointReachGraph(compile_after_seconds=0.05)
     assert graph.backend == "auto" and graph.eager_backend == "reverse" and graph.compile_solve is None
     obs = observations(4)
-    calls = 0
+    calls, spent = 0, 0.0
     while not graph.uses_compiled_solve():
-        with torch.no_grad():
-            graph(obs)
-        graph(obs).sum().backward()  # both grad modes count towards the threshold
-        calls += 2
+        if calls % 2 == 0:
+            with torch.no_grad():
+                graph(obs)
+        else:
+            graph(obs).sum().backward()
+        assert graph.eager_solve_seconds > spent  # both grad modes count towards the threshold
+        spent = graph.eager_solve_seconds
+        calls += 1
     assert compile_calls == [] and graph.eager_solve_seconds >= 0.05 and calls >= 2
     with torch.no_grad():
         graph(obs)
