@@ -1,0 +1,111 @@
+"""URDF forward kinematics: the Franka Panda from pybullet_data's description against PyBullet's
+own link frames, and the parser's refusals."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+import torch
+
+from sb3_rmp2.robots.kinematic_tree import KinematicTree, rotation_about_axis, rpy_matrix
+from sb3_rmp2.robots.urdf import read_urdf
+
+PANDA_ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
+
+
+@pytest.fixture(scope="module")
+def panda():
+    pybullet = pytest.importorskip("pybullet")
+    import pybullet_data
+
+    path = os.path.join(pybullet_data.getDataPath(), "franka_panda", "panda.urdf")
+    client = pybullet.connect(pybullet.DIRECT)
+    body = pybullet.loadURDF(path, useFixedBase=True, physicsClientId=client)
+    yield pybullet, client, body, read_urdf(path)
+    pybullet.disconnect(client)
+
+
+def pybullet_link_frames(pybullet, client, body, q: np.ndarray, fingers: float) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """PyBullet's URDF link frames (``worldLinkFramePosition/Orientation``) at joint positions ``q``."""
+    frames = {}
+    for index in range(pybullet.getNumJoints(body, physicsClientId=client)):
+        info = pybullet.getJointInfo(body, index, physicsClientId=client)
+        name = info[1].decode()
+        value = q[PANDA_ARM_JOINTS.index(name)] if name in PANDA_ARM_JOINTS else (fingers if "finger" in name else 0.0)
+        pybullet.resetJointState(body, index, value, physicsClientId=client)
+    for index in range(pybullet.getNumJoints(body, physicsClientId=client)):
+        link = pybullet.getJointInfo(body, index, physicsClientId=client)[12].decode()
+        state = pybullet.getLinkState(body, index, computeForwardKinematics=True, physicsClientId=client)
+        rotation = np.array(pybullet.getMatrixFromQuaternion(state[5])).reshape(3, 3)
+        frames[link] = (np.array(state[4]), rotation)
+    return frames
+
+
+def test_panda_forward_kinematics_equal_pybullets_link_frames(panda):
+    pybullet, client, body, tree = panda
+    kinematics = KinematicTree(tree, PANDA_ARM_JOINTS, held={"panda_finger_joint1": 0.03, "panda_finger_joint2": 0.03})
+    generator = np.random.default_rng(0)
+    lower, upper = kinematics.lower.numpy(), kinematics.upper.numpy()
+    q = generator.uniform(lower, upper, size=(20, 7))
+    positions, rotations = kinematics(torch.as_tensor(q))
+    assert positions.shape == (20, len(kinematics.links), 3) and rotations.shape == (20, len(kinematics.links), 3, 3)
+    checked = 0
+    for row in range(len(q)):
+        for link, (position, rotation) in pybullet_link_frames(pybullet, client, body, q[row], 0.03).items():
+            index = kinematics.link_index(link)
+            np.testing.assert_allclose(positions[row, index].numpy(), position, atol=1e-6, err_msg=link)
+            np.testing.assert_allclose(rotations[row, index].numpy(), rotation, atol=1e-6, err_msg=link)
+            checked += 1
+    assert checked == 20 * 12  # every joint's child link, arm, hand, fingers and grasp target
+
+
+def test_panda_tree_and_limits_come_from_the_description(panda):
+    _, _, _, tree = panda
+    assert tree.root == "panda_link0" and len(tree.joints) == 12
+    kinematics = KinematicTree(tree, PANDA_ARM_JOINTS)
+    np.testing.assert_allclose(kinematics.lower[3], -3.0718, atol=0.1)  # joint 4 bends one way only
+    assert float(kinematics.upper[3]) == 0.0 and float(kinematics.max_velocity[0]) == pytest.approx(2.175)
+
+
+def test_kinematics_are_differentiable_in_q(panda):
+    _, _, _, tree = panda
+    kinematics = KinematicTree(tree, PANDA_ARM_JOINTS)
+    q = torch.zeros(3, 7, dtype=torch.float64, requires_grad=True)
+    positions, _ = kinematics(q)
+    (gradient,) = torch.autograd.grad(positions[:, kinematics.link_index("panda_grasptarget")].sum(), q)
+    assert torch.isfinite(gradient).all() and gradient.abs().sum() > 0
+
+
+def test_rotation_helpers_are_rotations():
+    rotation = rpy_matrix(0.3, -1.1, 2.0)
+    torch.testing.assert_close(rotation @ rotation.T, torch.eye(3, dtype=torch.float64))
+    x, y, z = torch.eye(3, dtype=torch.float64)
+    quarter = rotation_about_axis(z, torch.tensor([torch.pi / 2], dtype=torch.float64))[0]
+    torch.testing.assert_close(quarter @ x, y)
+
+
+def test_bad_trees_and_joint_names_are_refused(tmp_path):
+    cycle = tmp_path / "two_roots.urdf"
+    cycle.write_text('<robot name="r"><link name="a"/><link name="b"/></robot>')
+    with pytest.raises(ValueError, match="exactly one root link"):
+        read_urdf(cycle)
+    floating = tmp_path / "floating.urdf"
+    floating.write_text(
+        '<robot name="r"><link name="a"/><link name="b"/>'
+        '<joint name="j" type="floating"><parent link="a"/><child link="b"/></joint></robot>'
+    )
+    with pytest.raises(ValueError, match="type 'floating'"):
+        read_urdf(floating)
+    arm = tmp_path / "arm.urdf"
+    arm.write_text(
+        '<robot name="r"><link name="a"/><link name="b"/>'
+        '<joint name="j" type="revolute"><parent link="a"/><child link="b"/><origin xyz="0 0 1"/>'
+        '<axis xyz="0 0 1"/><limit lower="-1" upper="1" velocity="2"/></joint></robot>'
+    )
+    tree = read_urdf(arm)
+    with pytest.raises(ValueError, match="'k' is not a movable joint"):
+        KinematicTree(tree, ["k"])
+    with pytest.raises(ValueError, match=r"q must have shape \(B, 1\)"):
+        KinematicTree(tree, ["j"])(torch.zeros(2, 3))
