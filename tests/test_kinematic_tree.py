@@ -109,3 +109,21 @@ def test_bad_trees_and_joint_names_are_refused(tmp_path):
         KinematicTree(tree, ["k"])
     with pytest.raises(ValueError, match=r"q must have shape \(B, 1\)"):
         KinematicTree(tree, ["j"])(torch.zeros(2, 3))
+
+
+PANDA_SPHERES = {f"panda_link{i}": 3 for i in range(8)} | {"panda_hand": 3, "panda_leftfinger": 1, "panda_rightfinger": 1}
+
+
+def test_fitted_spheres_cover_every_collision_mesh_face(panda):
+    """Every point of a finer barycentric grid (16 steps per edge) on each link's collision mesh than
+    the fit used (4) lies inside one of the link's spheres."""
+    from sb3_rmp2.robots.collision_spheres import link_spheres, mesh_surface_points
+
+    _, _, _, tree = panda
+    spheres = link_spheres(tree, PANDA_SPHERES)
+    for link, (centers, radii) in spheres.items():
+        for mesh in tree.collision_meshes[link]:
+            points = mesh_surface_points(mesh, 16)
+            clearance = (np.linalg.norm(points[:, None] - centers[None], axis=2) - radii).min(axis=1)
+            assert clearance.max() <= 0, f"{link}: a mesh point {clearance.max():.4f} m outside every sphere"
+        assert (radii > 0).all() and (radii < 0.2).all(), link

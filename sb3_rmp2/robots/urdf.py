@@ -11,7 +11,7 @@ import xml.etree.ElementTree as ElementTree
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["JOINT_TYPES", "URDFJoint", "URDFTree", "read_urdf"]
+__all__ = ["JOINT_TYPES", "CollisionMesh", "URDFJoint", "URDFTree", "read_urdf"]
 
 JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
 """The joint types read; a URDF with another (floating, planar) is refused."""
@@ -38,12 +38,25 @@ class URDFJoint:
 
 
 @dataclass(frozen=True)
+class CollisionMesh:
+    """A ``<collision>`` mesh of a link: the file (``package://`` resolved against the URDF's
+    folder), its pose in the link frame and its scale."""
+
+    path: Path
+    xyz: tuple[float, float, float]
+    rpy: tuple[float, float, float]
+    scale: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
 class URDFTree:
-    """The joints of a URDF in topological order (every joint after the one that moves its parent)."""
+    """The joints of a URDF in topological order (every joint after the one that moves its parent),
+    and each link's collision meshes."""
 
     name: str
     root: str
     joints: tuple[URDFJoint, ...]
+    collision_meshes: dict[str, tuple[CollisionMesh, ...]]
 
     @property
     def links(self) -> tuple[str, ...]:
@@ -73,6 +86,25 @@ def read_urdf(path: str | Path) -> URDFTree:
     """
     root_element = ElementTree.parse(path).getroot()
     links = [link.get("name") for link in root_element.findall("link")]
+    folder = Path(path).parent
+    collision_meshes = {}
+    for link in root_element.findall("link"):
+        meshes = []
+        for collision in link.findall("collision"):
+            mesh, origin = collision.find("geometry/mesh"), collision.find("origin")
+            if mesh is None:
+                continue
+            filename = mesh.get("filename")
+            file = folder / filename.removeprefix("package://")
+            meshes.append(
+                CollisionMesh(
+                    path=file,
+                    xyz=_floats(None if origin is None else origin.get("xyz"), (0.0, 0.0, 0.0), f"{filename} origin xyz"),
+                    rpy=_floats(None if origin is None else origin.get("rpy"), (0.0, 0.0, 0.0), f"{filename} origin rpy"),
+                    scale=_floats(mesh.get("scale"), (1.0, 1.0, 1.0), f"{filename} scale"),
+                )
+            )
+        collision_meshes[link.get("name")] = tuple(meshes)
     joints = []
     for element in root_element.findall("joint"):
         name, kind = element.get("name"), element.get("type")
@@ -112,4 +144,4 @@ def read_urdf(path: str | Path) -> URDFTree:
             ordered.append(joint)
             placed.add(joint.child)
             remaining.remove(joint)
-    return URDFTree(root_element.get("name", str(path)), roots[0], tuple(ordered))
+    return URDFTree(root_element.get("name", str(path)), roots[0], tuple(ordered), collision_meshes)
