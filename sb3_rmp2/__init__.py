@@ -14,6 +14,7 @@ Layers (imports point downwards only; docs/architecture.md):
 from __future__ import annotations
 
 import importlib
+import sys
 from typing import Any
 
 from sb3_rmp2._import_hooks import when_imported
@@ -71,6 +72,11 @@ def _register_envs() -> None:
 
 
 def _register_policy_aliases() -> None:
+    policies = sys.modules.get("sb3_rmp2.policies")
+    if policies is not None and not hasattr(policies, "register_policy_aliases"):
+        # sb3_rmp2.policies is being imported (it imports stable_baselines3, which runs this hook
+        # before the module is complete): it registers the aliases itself when it is.
+        return
     importlib.import_module("sb3_rmp2.policies").register_policy_aliases()
 
 

@@ -207,3 +207,8 @@ def register_policy_aliases() -> None:
     for algorithm in algorithms:
         if "RMP2Policy" not in algorithm.policy_aliases:
             algorithm.policy_aliases = {**algorithm.policy_aliases, "RMP2Policy": RMP2Policy}
+
+
+# `from sb3_rmp2.policies import RMP2Policy` as a program's first import: the import hook that
+# registers the aliases ran while this module was incomplete and left the work to it.
+register_policy_aliases()

@@ -64,6 +64,17 @@ def test_import_sb3_rmp2_registers_envs_and_the_policy_alias_in_any_order(order)
     assert run_python(code).strip() == "PlanarArmGraph"
 
 
+def test_the_policy_module_can_be_the_first_import():
+    """It crashed (a circular import: its SB3 import ran the alias hook on the half-built module)."""
+    run_python(
+        """
+        from sb3_rmp2.policies import RMP2Policy
+        from stable_baselines3 import PPO
+        assert PPO.policy_aliases["RMP2Policy"] is RMP2Policy
+        """
+    )
+
+
 def test_a_users_own_envs_package_does_not_shadow_ours(tmp_path):
     (tmp_path / "envs").mkdir()
     (tmp_path / "envs" / "__init__.py").write_text("USERS = True\n")
