@@ -30,6 +30,7 @@ from gymnasium import spaces
 __all__ = [
     "DEFAULT_SPEC",
     "PLACEHOLDER_RADIUS",
+    "PandaSpec",
     "PlanarArmSpec",
     "PointReachSpec",
     "ReachingObservationBox",
@@ -127,6 +128,18 @@ class PlanarArmSpec(ReachingSpec):
     @property
     def configuration_dim(self) -> int:
         return self.n_links
+
+
+@dataclass(frozen=True)
+class PandaSpec(ReachingSpec):
+    """The Franka Panda (issue 17, in progress: the graph exists, the env does not yet): the
+    configuration is its 7 arm joint angles, the workspace 3-D; joint acceleration
+    ``action_scale * action`` in rad/s². Joint limits come from the robot's description."""
+
+    max_obstacles: int = 3
+    action_scale: float = 10.0
+    configuration_dim: int = 7
+    workspace_dim: int = 3
 
 
 class ReachingObservationBox(spaces.Box):

@@ -127,3 +127,53 @@ def test_fitted_spheres_cover_every_collision_mesh_face(panda):
             clearance = (np.linalg.norm(points[:, None] - centers[None], axis=2) - radii).min(axis=1)
             assert clearance.max() <= 0, f"{link}: a mesh point {clearance.max():.4f} m outside every sphere"
         assert (radii > 0).all() and (radii < 0.2).all(), link
+
+
+def panda_observations(count: int, seed: int = 0) -> torch.Tensor:
+    """Random Panda observations: joints inside their limits, obstacles 0.3–0.9 m from the base."""
+    from sb3_rmp2.robots.panda import PANDA_ARM_JOINTS, panda_urdf
+
+    tree = panda_urdf()
+    lower = np.array([tree.joint(name).lower for name in PANDA_ARM_JOINTS])
+    upper = np.array([tree.joint(name).upper for name in PANDA_ARM_JOINTS])
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(lower + 0.1, upper - 0.1, size=(count, 7))
+    qd = rng.normal(0, 0.5, size=(count, 7))
+    goal = rng.uniform([0.3, -0.5, 0.1], [0.7, 0.5, 0.8], size=(count, 3))
+    direction = rng.normal(size=(count, 3, 3))
+    centers = direction / np.linalg.norm(direction, axis=2, keepdims=True) * rng.uniform(0.3, 0.9, (count, 3, 1))
+    centers[..., 2] = np.abs(centers[..., 2]) + 0.2
+    radii = rng.uniform(0.03, 0.1, size=(count, 3))
+    radii[0, 2] = -1.0  # an empty slot
+    obstacles = np.concatenate([centers, radii[..., None]], axis=2).reshape(count, -1)
+    return torch.as_tensor(np.concatenate([q, qd, goal, obstacles], axis=1))
+
+
+def test_every_backend_equals_direct_on_the_panda_graph(panda):
+    from sb3_rmp2.robots.panda import PandaGraph
+
+    torch.manual_seed(0)
+    graphs = {backend: PandaGraph(backend=backend, max_action=None) for backend in ("direct", "reverse", "forward")}
+    for graph in graphs.values():
+        graph.load_state_dict(graphs["direct"].state_dict())
+    observation = panda_observations(6)
+    with torch.no_grad():
+        actions = {backend: graph(observation) for backend, graph in graphs.items()}
+    assert torch.isfinite(actions["direct"]).all() and actions["direct"].shape == (6, 7)
+    for backend in ("reverse", "forward"):
+        torch.testing.assert_close(actions[backend], actions["direct"], rtol=1e-9, atol=1e-9)
+
+
+def test_rmp2_policy_finds_the_panda_graph_from_its_spec(panda):
+    from gymnasium import spaces
+
+    from sb3_rmp2.envs.spec import PandaSpec, ReachingObservationBox
+    from sb3_rmp2.policies import RMP2Policy
+    from sb3_rmp2.robots.panda import PandaGraph
+
+    spec = PandaSpec()
+    observation_space = ReachingObservationBox(np.full(spec.size, -10.0), np.full(spec.size, 10.0), spec)
+    policy = RMP2Policy(observation_space, spaces.Box(-1.0, 1.0, (7,)), lambda _: 1e-3)
+    assert isinstance(policy.graph, PandaGraph)
+    actions, _, _ = policy(panda_observations(4).float())
+    assert actions.shape == (4, 7) and torch.isfinite(actions).all()

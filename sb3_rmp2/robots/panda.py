@@ -1,0 +1,136 @@
+"""The Franka Panda (issue 17, in progress): task map and leaf RMPs from its URDF.
+
+The kinematics are read at run time from the description PyBullet ships
+(``pybullet_data/franka_panda/panda.urdf``, the ``[panda]`` extra), never copied here. The task
+map is a DAG over :class:`~sb3_rmp2.robots.kinematic_tree.KinematicTree`: every link frame is
+computed once and shared by the end effector (``panda_grasptarget``) and the collision spheres
+(:mod:`~sb3_rmp2.robots.collision_spheres`, fitted to the links' collision meshes). Leaves: the
+goal RMP on the end effector, one barrier leaf on every sphere's distance to every obstacle, one
+on the spheres' heights above the floor (links 2 and beyond: the base sits on it), one on the
+distances to the joint limits, damping and a velocity cap in joint space.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from typing import Any
+
+import torch
+from torch import nn
+
+from sb3_rmp2.envs.spec import PandaSpec
+from sb3_rmp2.rmp.contract import LeafRMP, TaskMap
+from sb3_rmp2.rmp.rmps import CollisionBarrier, MaskedRMP, VelocityCap
+from sb3_rmp2.robots.collision_spheres import link_spheres
+from sb3_rmp2.robots.kinematic_tree import KinematicTree
+from sb3_rmp2.robots.reaching import ReachingGraph
+from sb3_rmp2.robots.registry import Robot, register_robot
+from sb3_rmp2.robots.urdf import URDFTree, read_urdf
+
+__all__ = ["PANDA_ARM_JOINTS", "PANDA_GRAPHS", "PANDA_SPHERES", "PandaGraph", "panda_urdf", "panda_urdf_path"]
+
+PANDA_ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
+PANDA_END_EFFECTOR = "panda_grasptarget"
+PANDA_FINGERS = {"panda_finger_joint1": 0.04, "panda_finger_joint2": 0.04}
+"""Finger joints, held open (not part of the configuration)."""
+PANDA_SPHERES = {f"panda_link{i}": 3 for i in range(8)} | {"panda_hand": 3, "panda_leftfinger": 1, "panda_rightfinger": 1}
+"""Collision spheres per link (radii 3.7–12.8 cm, fitted to the collision meshes with a 5 mm margin)."""
+FLOOR_FREE_LINKS = ("panda_link0", "panda_link1")
+"""Links whose spheres may touch the floor: the base stands on it."""
+
+PANDA_GRAPHS: dict[str, dict] = {"paper": {}, "attractor": dict(goal_rmp="attractor")}
+"""``PandaGraph`` arguments by name: the learned goal RMP, or RMPflow's attractor alone."""
+
+
+def panda_urdf_path() -> str:
+    """Where the installed ``pybullet_data`` keeps ``franka_panda/panda.urdf``."""
+    try:
+        import pybullet_data
+    except ImportError as error:
+        raise ImportError("the Franka Panda's description comes with PyBullet: pip install 'sb3_rmp2[panda]'") from error
+    return os.path.join(pybullet_data.getDataPath(), "franka_panda", "panda.urdf")
+
+
+@functools.cache
+def panda_urdf() -> URDFTree:
+    return read_urdf(panda_urdf_path())
+
+
+class PandaGraph(ReachingGraph):
+    """RMP² policy of the Franka Panda on a :class:`~sb3_rmp2.envs.spec.PandaSpec` observation.
+
+    :param spec: the observation layout.
+    :param goal_rmp: ``"learned"``, ``"residual"``, ``"attractor"``, a goal RMP class or instance.
+    :param goal_rmp_kwargs: its arguments.
+    :param barrier_kwargs: the obstacle and floor barriers' :class:`CollisionBarrier` arguments.
+    :param damping_kwargs: :class:`Damping` arguments.
+    :param joint_limit_kwargs: the joint-limit barrier's :class:`CollisionBarrier` arguments.
+    :param sphere_counts: collision spheres per link.
+    :param solver_options: ``backend``, ``max_action``, ``compile_solve``, ``solve_in_float64``,
+        ``compile_after_seconds`` of :class:`RMPGraph`.
+    """
+
+    spec_class = PandaSpec
+
+    def __init__(
+        self,
+        spec: PandaSpec | None = None,
+        goal_rmp: str | type | nn.Module = "learned",
+        goal_rmp_kwargs: dict | None = None,
+        barrier_kwargs: dict | None = None,
+        damping_kwargs: dict | None = None,
+        joint_limit_kwargs: dict | None = None,
+        sphere_counts: dict[str, int] | None = None,
+        **solver_options: Any,
+    ) -> None:
+        spec = PandaSpec() if spec is None else spec
+        super().__init__(spec, goal_rmp, goal_rmp_kwargs, barrier_kwargs, damping_kwargs, **solver_options)
+        tree = panda_urdf()
+        self.kinematics = KinematicTree(tree, PANDA_ARM_JOINTS, held=PANDA_FINGERS)
+        self.end_effector = self.kinematics.link_index(PANDA_END_EFFECTOR)
+        spheres = link_spheres(tree, dict(PANDA_SPHERES if sphere_counts is None else sphere_counts))
+        links = [link for link, (centers, _) in spheres.items() for _ in centers]
+        self.sphere_links = tuple(self.kinematics.link_index(link) for link in links)
+        self.register_buffer(
+            "sphere_centers", torch.cat([torch.as_tensor(c) for c, _ in spheres.values()]).double(), persistent=False
+        )
+        self.register_buffer(
+            "sphere_radii", torch.cat([torch.as_tensor(r) for _, r in spheres.values()]).double(), persistent=False
+        )
+        self.register_buffer("floor_spheres", torch.tensor([link not in FLOOR_FREE_LINKS for link in links]), persistent=False)
+        self.joint_limit = CollisionBarrier(**(joint_limit_kwargs or {}))
+        self.velocity_cap = VelocityCap(max_speed=float(self.kinematics.max_velocity.min()), soft_speed=1.5)
+
+    def build(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, TaskMap, list[LeafRMP]]:
+        c = self.context(observation)
+        dtype = observation.dtype
+        sphere_centers = self.sphere_centers.to(dtype)
+        sphere_radii = self.sphere_radii.to(dtype)
+        lower, upper = self.kinematics.lower.to(dtype), self.kinematics.upper.to(dtype)
+        links = list(self.sphere_links)
+        floor = self.floor_spheres
+
+        def task_map(q: torch.Tensor) -> list[torch.Tensor]:
+            positions, rotations = self.kinematics(q)
+            spheres = positions[:, links] + (rotations[:, links] @ sphere_centers.unsqueeze(-1)).squeeze(-1)  # (B, S, 3)
+            gaps = (spheres.unsqueeze(2) - c.centers.unsqueeze(1)).norm(dim=-1) - c.radii.unsqueeze(1)
+            obstacle_distances = gaps - sphere_radii[:, None]  # (B, S, K)
+            floor_heights = spheres[:, floor, 2] - sphere_radii[floor]  # (B, S_floor)
+            limits = torch.cat((q - lower, upper - q), dim=1)  # (B, 2 * 7)
+            return [positions[:, self.end_effector], obstacle_distances.flatten(1), floor_heights, limits, q, q]
+
+        sphere_count = len(links)
+        active = c.active.unsqueeze(1).expand(-1, sphere_count, -1).flatten(1)
+        leaves = [
+            self.goal_rmp.bind(c.goal),
+            MaskedRMP(self.barrier, active),
+            self.barrier,
+            self.joint_limit,
+            self.damping,
+            self.velocity_cap,
+        ]
+        return c.q, c.qd, task_map, leaves
+
+
+register_robot(Robot("panda", PandaSpec, PandaGraph, PANDA_GRAPHS))
