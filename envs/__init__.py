@@ -93,6 +93,20 @@ def register_envs() -> None:
         PlanarArmConfig().horizon,
         evaluation={"arm": ("sb3_rmp2/PlanarArmReach-v0", {})},
     )
+    # The Panda (issue 17, first version) is a plain Gymnasium env, not yet a reaching task: it is
+    # registered with Gymnasium only, so the conformance suite and train.py's evaluation skip it.
+    # PyBullet is imported when it is made (the [panda] extra).
+    for env_id, arguments in PANDA_ENV_IDS.items():
+        if env_id not in registry:
+            register(id=env_id, entry_point="sb3_rmp2.envs.panda_reach:PandaReachEnv", kwargs=arguments, max_episode_steps=100)
+
+
+PANDA_ENV_IDS = {
+    "sb3_rmp2/PandaReach-v0": {},
+    "sb3_rmp2/PandaReachOOD-v0": {"obstacles": (3, 3), "radius_range": (0.08, 0.15)},
+}
+"""The Panda's ids and their :class:`~sb3_rmp2.envs.panda_reach.PandaReachConfig` arguments:
+0–3 spheres of radius 5–10 cm; out of distribution, always 3 of 8–15 cm."""
 
 
 register_envs()

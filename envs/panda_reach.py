@@ -1,0 +1,220 @@
+"""The Franka Panda reaching among spheres, simulated by PyBullet (``sb3_rmp2/PandaReach-v0``).
+
+Issue 17, first version: a single-robot Gymnasium env (vectorise it with SB3's ``DummyVecEnv`` or
+``SubprocVecEnv``; it is not yet a :class:`~sb3_rmp2.envs.reaching_task.ReachingTask`, so the
+native vec env, train.py's evaluation and the robot conformance suite do not cover it).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from .spec import PLACEHOLDER_RADIUS, PandaSpec, ReachingObservationBox
+
+__all__ = ["PandaReachConfig", "PandaReachEnv"]
+
+ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
+FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
+END_EFFECTOR = "panda_grasptarget"
+
+
+@dataclass(frozen=True)
+class PandaReachConfig:
+    """The task: reach a goal the arm can reach, among ``obstacles`` spheres, within ``horizon`` steps."""
+
+    horizon: int = 100
+    dt: float = 0.1
+    """Control period (s); PyBullet steps at 1/240 s inside it."""
+    obstacles: tuple[int, int] = (0, 3)
+    """Fewest and most spheres per episode."""
+    radius_range: tuple[float, float] = (0.05, 0.1)
+    goal_tolerance: float = 0.05
+    collision_penalty: float = 100.0
+    terminate_on_collision: bool = True
+    spec: PandaSpec = field(default_factory=PandaSpec)
+
+
+class PandaReachEnv(gym.Env):
+    """Reach a random end-effector goal with the Franka Panda among up to 3 sphere obstacles.
+
+    ## Description
+    The arm's joints are driven by PyBullet's velocity servo towards ``qd + u dt`` each control step
+    (``u = 10 * action`` rad/s², the ``action_scale`` of :class:`~sb3_rmp2.envs.spec.PandaSpec`),
+    velocities clipped to the URDF's limits. The goal is the end effector's position at a random
+    joint configuration (so it is reachable); obstacles are static spheres placed clear of the start
+    configuration and of the goal. A collision is any contact PyBullet reports between the arm and
+    an obstacle or the floor, checked at every physics step.
+
+    ## Action Space
+    ``Box(-1, 1, (7,))``: joint accelerations divided by 10 rad/s².
+
+    ## Observation Space
+    ``Box(29,)`` float32: joint angles (7), joint velocities (7), goal (3), then ``(centre x, y, z,
+    radius)`` of 3 obstacle slots (an empty slot: radius -1), as every reaching env lays it out.
+
+    ## Rewards
+    ``-|ee - goal|`` per step, ``-collision_penalty`` on a collision.
+
+    ## Episode End
+    Terminated on a collision (``terminate_on_collision``); truncated after ``horizon`` steps.
+    ``info["is_success"]``: the end effector within ``goal_tolerance`` of the goal.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
+
+    def __init__(self, config: PandaReachConfig | None = None, **overrides: Any) -> None:
+        try:
+            import pybullet
+            import pybullet_data
+        except ImportError as error:
+            raise ImportError("sb3_rmp2/PandaReach-v0 simulates with PyBullet: pip install 'sb3_rmp2[panda]'") from error
+        self.config = config = PandaReachConfig(**overrides) if config is None else config
+        spec = config.spec
+        self._p = pybullet
+        self.client = pybullet.connect(pybullet.DIRECT)
+        data = pybullet_data.getDataPath()
+        self.floor = pybullet.loadURDF(os.path.join(data, "plane.urdf"), physicsClientId=self.client)
+        self.robot = pybullet.loadURDF(
+            os.path.join(data, "franka_panda", "panda.urdf"), useFixedBase=True, physicsClientId=self.client
+        )
+        pybullet.setTimeStep(1 / 240, physicsClientId=self.client)
+        names = {}
+        for index in range(pybullet.getNumJoints(self.robot, physicsClientId=self.client)):
+            info = pybullet.getJointInfo(self.robot, index, physicsClientId=self.client)
+            names[info[1].decode()] = index
+            names[info[12].decode()] = index  # a link shares its parent joint's index
+        self.joints = [names[name] for name in ARM_JOINTS]
+        self.fingers = [names[name] for name in FINGER_JOINTS]
+        self.end_effector = names[END_EFFECTOR]
+        infos = [pybullet.getJointInfo(self.robot, j, physicsClientId=self.client) for j in self.joints]
+        self.lower = np.array([info[8] for info in infos])
+        self.upper = np.array([info[9] for info in infos])
+        self.max_velocity = np.array([info[11] for info in infos])
+        self.max_force = np.array([info[10] for info in infos])
+        self.obstacle_bodies: list[int] = []
+        self.action_space = spaces.Box(-1.0, 1.0, (spec.configuration_dim,), dtype=np.float32)
+        bound = np.full(spec.size, 50.0, dtype=np.float32)
+        self.observation_space = ReachingObservationBox(-bound, bound, spec)
+        self.goal = np.zeros(3)
+        self.centers = np.zeros((spec.max_obstacles, 3))
+        self.radii = np.full(spec.max_obstacles, PLACEHOLDER_RADIUS)
+        self.steps = 0
+
+    # --- simulator helpers -----------------------------------------------------------------------
+    def _set_configuration(self, q: np.ndarray, qd: np.ndarray | None = None) -> None:
+        qd = np.zeros_like(q) if qd is None else qd
+        for joint, angle, speed in zip(self.joints, q, qd, strict=True):
+            self._p.resetJointState(self.robot, joint, angle, speed, physicsClientId=self.client)
+        for finger in self.fingers:
+            self._p.resetJointState(self.robot, finger, 0.04, physicsClientId=self.client)
+
+    def _state(self) -> tuple[np.ndarray, np.ndarray]:
+        states = self._p.getJointStates(self.robot, self.joints, physicsClientId=self.client)
+        return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+
+    def _end_effector(self) -> np.ndarray:
+        link = self._p.getLinkState(self.robot, self.end_effector, computeForwardKinematics=True, physicsClientId=self.client)
+        return np.array(link[4])
+
+    def _in_contact(self) -> bool:
+        bodies = [self.floor, *self.obstacle_bodies]
+        for body in bodies:
+            for contact in self._p.getContactPoints(self.robot, body, physicsClientId=self.client):
+                if body == self.floor and contact[3] == -1:  # the base link stands on the floor
+                    continue
+                return True
+        return False
+
+    def _sphere(self, center: np.ndarray, radius: float) -> int:
+        shape = self._p.createCollisionShape(self._p.GEOM_SPHERE, radius=float(radius), physicsClientId=self.client)
+        return self._p.createMultiBody(0, shape, basePosition=center.tolist(), physicsClientId=self.client)
+
+    def _clear_of(self, center: np.ndarray, radius: float) -> bool:
+        """No link of the arm (its current configuration) within 5 cm of the sphere."""
+        probe = self._sphere(center, radius + 0.05)
+        clear = not self._p.getClosestPoints(self.robot, probe, 0.0, physicsClientId=self.client)
+        self._p.removeBody(probe, physicsClientId=self.client)
+        return clear
+
+    # --- Gymnasium API ---------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        rng, config, spec = self.np_random, self.config, self.config.spec
+        for body in self.obstacle_bodies:
+            self._p.removeBody(body, physicsClientId=self.client)
+        self.obstacle_bodies = []
+        margin = 0.2 * (self.upper - self.lower)
+        self._set_configuration(rng.uniform(self.lower + margin, self.upper - margin))
+        goal_q = rng.uniform(self.lower + margin, self.upper - margin)
+        start_q, _ = self._state()
+        self._set_configuration(goal_q)
+        self.goal = self._end_effector()
+        count = int(rng.integers(config.obstacles[0], config.obstacles[1] + 1))
+        self.centers = np.zeros((spec.max_obstacles, 3))
+        self.radii = np.full(spec.max_obstacles, PLACEHOLDER_RADIUS)
+        placed = 0
+        for _ in range(50 * spec.max_obstacles):
+            if placed == count:
+                break
+            radius = float(rng.uniform(*config.radius_range))
+            center = rng.uniform([-0.8, -0.8, 0.1], [0.8, 0.8, 1.0])
+            if np.linalg.norm(center - self.goal) < radius + 0.1 or not self._clear_of(center, radius):
+                continue  # clear of the goal configuration (set now) ...
+            self._set_configuration(start_q)
+            clear = self._clear_of(center, radius)  # ... and of the start
+            self._set_configuration(goal_q)
+            if not clear:
+                continue
+            self.centers[placed], self.radii[placed] = center, radius
+            placed += 1
+        self.obstacle_bodies = [self._sphere(c, r) for c, r in zip(self.centers[:placed], self.radii[:placed], strict=True)]
+        self._set_configuration(start_q)
+        self.steps = 0
+        return self._observe(), {}
+
+    def _observe(self) -> np.ndarray:
+        q, qd = self._state()
+        obstacles = np.concatenate([self.centers, self.radii[:, None]], axis=1).reshape(-1)
+        return np.concatenate([q, qd, self.goal, obstacles]).astype(np.float32)
+
+    def step(self, action):
+        action = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        config = self.config
+        _, qd = self._state()
+        target = np.clip(qd + config.spec.action_scale * action * config.dt, -self.max_velocity, self.max_velocity)
+        self._p.setJointMotorControlArray(
+            self.robot,
+            self.joints,
+            self._p.VELOCITY_CONTROL,
+            targetVelocities=target.tolist(),
+            forces=self.max_force.tolist(),
+            physicsClientId=self.client,
+        )
+        collision = False
+        for _ in range(round(config.dt * 240)):
+            self._p.stepSimulation(physicsClientId=self.client)
+            collision = collision or self._in_contact()
+        self.steps += 1
+        distance = float(np.linalg.norm(self._end_effector() - self.goal))
+        reward = -distance - config.collision_penalty * collision
+        terminated = bool(collision and config.terminate_on_collision)
+        truncated = self.steps >= config.horizon
+        q, _ = self._state()
+        info = {
+            "collision": collision,
+            "joint_limit_violation": bool(((q < self.lower) | (q > self.upper)).any()),
+            "distance_to_goal": distance,
+            "is_success": distance <= config.goal_tolerance,
+        }
+        return self._observe(), reward, terminated, truncated, info
+
+    def close(self) -> None:
+        if getattr(self, "client", None) is not None and self._p.isConnected(self.client):
+            self._p.disconnect(self.client)
+        self.client = None
