@@ -177,3 +177,36 @@ def test_rmp2_policy_finds_the_panda_graph_from_its_spec(panda):
     assert isinstance(policy.graph, PandaGraph)
     actions, _, _ = policy(panda_observations(4).float())
     assert actions.shape == (4, 7) and torch.isfinite(actions).all()
+
+
+def test_no_pybullet_contact_where_every_collision_sphere_is_clear(panda):
+    """Probe spheres at random places around random configurations: wherever the collision spheres
+    (placed by our FK) are all clear of a probe, PyBullet finds no contact between the probe and the
+    arm's collision meshes."""
+    from sb3_rmp2.robots.collision_spheres import link_spheres
+
+    pybullet, client, body, tree = panda
+    kinematics = KinematicTree(tree, PANDA_ARM_JOINTS, held={"panda_finger_joint1": 0.04, "panda_finger_joint2": 0.04})
+    spheres = link_spheres(tree, PANDA_SPHERES)
+    links = [kinematics.link_index(link) for link, (centers, _) in spheres.items() for _ in centers]
+    local = np.concatenate([centers for centers, _ in spheres.values()])
+    radii = np.concatenate([r for _, r in spheres.values()])
+    rng = np.random.default_rng(1)
+    lower, upper = kinematics.lower.numpy(), kinematics.upper.numpy()
+    probe_radius = 0.03
+    shape = pybullet.createCollisionShape(pybullet.GEOM_SPHERE, radius=probe_radius, physicsClientId=client)
+    probe = pybullet.createMultiBody(0, shape, basePosition=[2, 2, 2], physicsClientId=client)
+    clear_probes = touching = 0
+    for _ in range(10):
+        q = rng.uniform(lower, upper)
+        pybullet_link_frames(pybullet, client, body, q, 0.04)  # sets the joints
+        positions, rotations = kinematics(torch.as_tensor(q[None]))
+        world = (positions[0, links] + (rotations[0, links] @ torch.as_tensor(local).unsqueeze(-1)).squeeze(-1)).numpy()
+        for point in rng.uniform([-0.9, -0.9, 0.0], [0.9, 0.9, 1.2], size=(200, 3)):
+            if (np.linalg.norm(world - point, axis=1) - radii - probe_radius).min() <= 0:
+                continue
+            clear_probes += 1
+            pybullet.resetBasePositionAndOrientation(probe, point.tolist(), [0, 0, 0, 1], physicsClientId=client)
+            touching += bool(pybullet.getClosestPoints(body, probe, 0.0, physicsClientId=client))
+    pybullet.removeBody(probe, physicsClientId=client)
+    assert clear_probes > 1000 and touching == 0
