@@ -436,7 +436,8 @@ def print_summaries(config: TrainConfig, summaries: list[dict[str, Any]]) -> Non
             print(f"  first compiled call of the RMP² solve: {summary['compile_seconds']:.1f} s")
         if summary.get("evaluation"):
             print(format_evaluation(summary["evaluation"]))
-        print(f"  wrote {summary['directory']}/ (model.zip, checkpoint.zip, progress.csv, evaluation.json, *.png)")
+        written = "model.zip, checkpoint.zip, progress.csv" + (", evaluation.json, *.png" if summary.get("evaluation") else "")
+        print(f"  wrote {summary['directory']}/ ({written})")
     if any(summary.get("evaluation") for summary in summaries):
         print(EVALUATION_LEGEND)
     if config.preset is None and config.iterations == TrainConfig.iterations and config.timesteps is None:

@@ -39,8 +39,13 @@ PANDA_SPHERES = {f"panda_link{i}": 3 for i in range(8)} | {"panda_hand": 3, "pan
 FLOOR_FREE_LINKS = ("panda_link0", "panda_link1")
 """Links whose spheres may touch the floor: the base stands on it."""
 
-PANDA_GRAPHS: dict[str, dict] = {"paper": {}, "attractor": dict(goal_rmp="attractor")}
-"""``PandaGraph`` arguments by name: the learned goal RMP, or RMPflow's attractor alone."""
+PANDA_GRAPHS: dict[str, dict] = {
+    "paper": {},
+    "residual": dict(goal_rmp="residual"),
+    "attractor": dict(goal_rmp="attractor"),
+}
+"""``PandaGraph`` arguments by name: the learned goal RMP, a learned residual on RMPflow's
+attractor, or that attractor alone. The attractor keeps its default gains: not tuned for the Panda."""
 
 
 def panda_urdf_path() -> str:
