@@ -44,6 +44,7 @@ class PandaReachEnv(gym.Env):
     """Reach a random end-effector goal with the Franka Panda among up to 3 sphere obstacles.
 
     ## Description
+    Start and goal configurations keep every link but the base at least 5 cm above the floor.
     The arm's joints are driven by PyBullet's velocity servo towards ``qd + u dt`` each control step
     (``u = 10 * action`` rad/s², the ``action_scale`` of :class:`~sb3_rmp2.envs.spec.PandaSpec`),
     velocities clipped to the URDF's limits. The goal is the end effector's position at a random
@@ -131,6 +132,17 @@ class PandaReachEnv(gym.Env):
                 return True
         return False
 
+    def _configuration_above_floor(self, rng: np.random.Generator) -> np.ndarray:
+        """A random configuration 20 % inside the joint limits with every link but the base at
+        least 5 cm above the floor (before this, the start of env seed 10011 had a finger 8 mm into it)."""
+        margin = 0.2 * (self.upper - self.lower)
+        while True:
+            q = rng.uniform(self.lower + margin, self.upper - margin)
+            self._set_configuration(q)
+            near = self._p.getClosestPoints(self.robot, self.floor, 0.05, physicsClientId=self.client)
+            if all(point[3] == -1 for point in near):  # only the base (link -1) stands on the floor
+                return q
+
     def _sphere(self, center: np.ndarray, radius: float) -> int:
         shape = self._p.createCollisionShape(self._p.GEOM_SPHERE, radius=float(radius), physicsClientId=self.client)
         return self._p.createMultiBody(0, shape, basePosition=center.tolist(), physicsClientId=self.client)
@@ -149,10 +161,8 @@ class PandaReachEnv(gym.Env):
         for body in self.obstacle_bodies:
             self._p.removeBody(body, physicsClientId=self.client)
         self.obstacle_bodies = []
-        margin = 0.2 * (self.upper - self.lower)
-        self._set_configuration(rng.uniform(self.lower + margin, self.upper - margin))
-        goal_q = rng.uniform(self.lower + margin, self.upper - margin)
-        start_q, _ = self._state()
+        start_q = self._configuration_above_floor(rng)
+        goal_q = self._configuration_above_floor(rng)
         self._set_configuration(goal_q)
         self.goal = self._end_effector()
         count = int(rng.integers(config.obstacles[0], config.obstacles[1] + 1))
