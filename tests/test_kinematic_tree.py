@@ -86,24 +86,24 @@ def test_rotation_helpers_are_rotations():
     torch.testing.assert_close(quarter @ x, y)
 
 
+def two_link_urdf(folder, name: str, joint: str) -> str:
+    """A URDF of links a and b joined by ``joint`` (XML), written to ``folder / name``."""
+    path = folder / name
+    path.write_text(f'<robot name="r"><link name="a"/><link name="b"/>{joint}</robot>')
+    return path
+
+
 def test_bad_trees_and_joint_names_are_refused(tmp_path):
-    cycle = tmp_path / "two_roots.urdf"
-    cycle.write_text('<robot name="r"><link name="a"/><link name="b"/></robot>')
     with pytest.raises(ValueError, match="exactly one root link"):
-        read_urdf(cycle)
-    floating = tmp_path / "floating.urdf"
-    floating.write_text(
-        '<robot name="r"><link name="a"/><link name="b"/>'
-        '<joint name="j" type="floating"><parent link="a"/><child link="b"/></joint></robot>'
-    )
+        read_urdf(two_link_urdf(tmp_path, "two_roots.urdf", ""))
+    floating = '<joint name="j" type="floating"><parent link="a"/><child link="b"/></joint>'
     with pytest.raises(ValueError, match="type 'floating'"):
-        read_urdf(floating)
-    arm = tmp_path / "arm.urdf"
-    arm.write_text(
-        '<robot name="r"><link name="a"/><link name="b"/>'
+        read_urdf(two_link_urdf(tmp_path, "floating.urdf", floating))
+    revolute = (
         '<joint name="j" type="revolute"><parent link="a"/><child link="b"/><origin xyz="0 0 1"/>'
-        '<axis xyz="0 0 1"/><limit lower="-1" upper="1" velocity="2"/></joint></robot>'
+        '<axis xyz="0 0 1"/><limit lower="-1" upper="1" velocity="2"/></joint>'
     )
+    arm = two_link_urdf(tmp_path, "arm.urdf", revolute)
     tree = read_urdf(arm)
     with pytest.raises(ValueError, match="'k' is not a movable joint"):
         KinematicTree(tree, ["k"])
