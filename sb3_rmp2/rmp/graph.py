@@ -57,7 +57,8 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
     rule: a run pays at most about the compile time in eager solves before compiling, so a short
     run (the main job) never compiles and a long one pays the compile once and then runs at
     compiled speed; in hindsight it costs at most about twice the better of "never compile" and
-    "compile at once". Only forward passes are timed, so backward passes make the switch come
+    "compile at once". Only forward passes are timed (in this process's CPU time, so other
+    processes' load does not count), so backward passes make the switch come
     later, not earlier. Where no C++ compiler is found (Inductor needs one on CPU) it never
     compiles. ``compile_solve=True`` compiles from the first call, ``False`` never. The compiled
     and eager paths agree to round-off (tests/test_compiled_solve.py); derivatives of any order
@@ -127,7 +128,7 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
         self.compile_solve = compile_solve
         self.compile_after_seconds = compile_after_seconds
         self.eager_solve_seconds = 0.0
-        """Time spent in the forward passes of eager solves."""
+        """CPU time spent in the forward passes of eager solves (``time.process_time``)."""
         self.compile_seconds: float | None = None
         self._compiled: CompiledSolve | None = None
         self.max_action = max_action
@@ -169,9 +170,11 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
         self.check_observation(observation)
         if self.uses_compiled_solve():
             return self._compiled_solve(observation)
-        start = time.perf_counter()
+        # CPU time of this process, not wall time: on a machine busy with other work the eager
+        # solves would otherwise look slow and a short run would compile (a CI run did).
+        start = time.process_time()
         action = self.solve(observation)
-        self.eager_solve_seconds += time.perf_counter() - start
+        self.eager_solve_seconds += time.process_time() - start
         return action
 
     def solve(self, observation: torch.Tensor, backend: str | None = None) -> torch.Tensor:
