@@ -1,9 +1,10 @@
 """Safety of RMP² on the Franka Panda with random learned weights, counted by PyBullet.
 
-``python -m sb3_rmp2.bench.panda_safety [--inits 5] [--episodes 20] [--env sb3_rmp2/PandaReach-v0]``
-runs the deterministic RMP2Policy (``PandaGraph``) of ``--inits`` random initialisations of the
-learned goal RMP (seeds 0, 1, ...) for ``--episodes`` episodes each (env seeds 10000, 10001, ...)
-and prints the episodes with a collision (PyBullet contacts: arm vs obstacles or floor), with a
+``python -m sb3_rmp2.bench.panda_safety [--inits 5] [--first-init 0] [--episodes 20]
+[--env sb3_rmp2/PandaReach-v0]`` runs the deterministic RMP2Policy (``PandaGraph``) of
+``--inits`` random initialisations of the learned goal RMP (seeds ``--first-init``,
+``--first-init`` + 1, ...) for ``--episodes`` episodes each (env seeds 10000, 10001, ...) and
+prints the episodes with a collision (PyBullet contacts: arm vs obstacles or floor), with a
 joint-limit violation, and that reached the goal, with the hand-specified attractor as reference.
 """
 
@@ -17,12 +18,12 @@ import numpy as np
 import torch
 
 
-def run(env_id: str, graph: str, inits: int, episodes: int) -> dict:
+def run(env_id: str, graph: str, inits: range, episodes: int) -> dict:
     from sb3_rmp2.policies import RMP2Policy
 
     env = gym.make(env_id)
     counts = dict(episodes=0, collided=0, limit_violations=0, reached=0, final_distance=[])
-    for init in range(inits):
+    for init in inits:
         torch.manual_seed(init)
         policy = RMP2Policy(env.observation_space, env.action_space, lambda _: 0.0, graph=graph)
         policy.set_training_mode(False)
@@ -50,6 +51,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="sb3_rmp2/PandaReach-v0")
     parser.add_argument("--inits", type=int, default=5, help="random initialisations of the learned goal RMP")
+    parser.add_argument("--first-init", type=int, default=0, help="seed of the first initialisation (to split a run)")
     parser.add_argument("--episodes", type=int, default=20, help="episodes per initialisation")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
