@@ -66,3 +66,11 @@ def test_rmp2_policy_trains_on_the_panda(algorithm):
     assert type(model.policy.graph).__name__ == "PandaGraph"
     model.learn(32)
     assert all(torch.isfinite(p).all() for p in model.policy.parameters())
+
+
+def test_the_safety_benchmark_runs(capsys):
+    from sb3_rmp2.bench import panda_safety
+
+    rows = panda_safety.main(["--inits", "1", "--first-init", "3", "--episodes", "1"])
+    assert rows["RMP² random learned goal RMP"]["episodes"] == 1 and rows["attractor (no learning)"]["episodes"] == 1
+    assert "| attractor (no learning) | 1 |" in capsys.readouterr().out

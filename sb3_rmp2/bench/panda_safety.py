@@ -58,9 +58,10 @@ def main(argv: list[str] | None = None) -> dict:
     rows = {}
     print("| policy | episodes | collided | joint-limit violations | reached the goal | median final distance (m) | s |")
     print("|---|---|---|---|---|---|---|")
+    learned_inits = range(args.first_init, args.first_init + args.inits)
     for label, graph, inits in (
-        ("RMP² random learned goal RMP", "paper", args.inits),
-        ("attractor (no learning)", "attractor", 1),
+        ("RMP² random learned goal RMP", "paper", learned_inits),
+        ("attractor (no learning)", "attractor", range(1)),
     ):
         start = time.perf_counter()
         counts = run(args.env, graph, inits, args.episodes)
