@@ -48,7 +48,6 @@ class CompiledSolve:
         from torch._functorch import config as functorch_config
 
         functorch_config.donated_buffer = False
-        self.module = module
         # Listed once: module.parameters() walks the module tree, ~70 us a call, paid on every
         # rollout step otherwise. (Module.to() and load_state_dict keep the Parameter objects.)
         self.parameters = list(module.parameters())
