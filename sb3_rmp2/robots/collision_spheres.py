@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sb3_rmp2.robots.kinematic_tree import rpy_matrix
 from sb3_rmp2.robots.urdf import CollisionMesh, URDFTree
 
 __all__ = ["fit_spheres", "link_spheres", "mesh_surface_points", "mesh_vertices", "read_obj_triangles", "read_obj_vertices"]
@@ -37,17 +38,9 @@ def read_obj_triangles(path: Path) -> np.ndarray:
     return np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
 
 
-def _rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
-    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
-    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
-    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
-    return rz @ ry @ rx
-
-
 def mesh_vertices(mesh: CollisionMesh) -> np.ndarray:
     """The mesh's vertices in its link's frame (scaled, then posed by the collision origin), ``(V, 3)``."""
-    return (read_obj_vertices(mesh.path) * np.asarray(mesh.scale)) @ _rpy(*mesh.rpy).T + np.asarray(mesh.xyz)
+    return (read_obj_vertices(mesh.path) * np.asarray(mesh.scale)) @ rpy_matrix(*mesh.rpy).numpy().T + np.asarray(mesh.xyz)
 
 
 def mesh_surface_points(mesh: CollisionMesh, subdivisions: int) -> np.ndarray:
