@@ -17,11 +17,13 @@ from gymnasium import spaces
 
 from .spec import PLACEHOLDER_RADIUS, PandaSpec, ReachingObservationBox
 
-__all__ = ["PandaReachConfig", "PandaReachEnv"]
+__all__ = ["ARM_JOINTS", "END_EFFECTOR", "FINGER_JOINTS", "FINGER_OPENING", "PandaReachConfig", "PandaReachEnv"]
 
 ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
 END_EFFECTOR = "panda_grasptarget"
+FINGER_OPENING = 0.04
+"""Each finger joint's position (m), held open: the fingers are not part of the configuration."""
 
 
 @dataclass(frozen=True)
@@ -113,7 +115,7 @@ class PandaReachEnv(gym.Env):
         for joint, angle, speed in zip(self.joints, q, qd, strict=True):
             self._p.resetJointState(self.robot, joint, angle, speed, physicsClientId=self.client)
         for finger in self.fingers:
-            self._p.resetJointState(self.robot, finger, 0.04, physicsClientId=self.client)
+            self._p.resetJointState(self.robot, finger, FINGER_OPENING, physicsClientId=self.client)
 
     def _state(self) -> tuple[np.ndarray, np.ndarray]:
         states = self._p.getJointStates(self.robot, self.joints, physicsClientId=self.client)

@@ -10,9 +10,8 @@ import pytest
 import torch
 
 from sb3_rmp2.robots.kinematic_tree import KinematicTree, rotation_about_axis, rpy_matrix
+from sb3_rmp2.robots.panda import PANDA_ARM_JOINTS, PANDA_FINGERS
 from sb3_rmp2.robots.urdf import read_urdf
-
-PANDA_ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 
 
 @pytest.fixture(scope="module")
@@ -186,7 +185,7 @@ def test_no_pybullet_contact_where_every_collision_sphere_is_clear(panda):
     from sb3_rmp2.robots.collision_spheres import link_spheres
 
     pybullet, client, body, tree = panda
-    kinematics = KinematicTree(tree, PANDA_ARM_JOINTS, held={"panda_finger_joint1": 0.04, "panda_finger_joint2": 0.04})
+    kinematics = KinematicTree(tree, PANDA_ARM_JOINTS, held=PANDA_FINGERS)
     spheres = link_spheres(tree, PANDA_SPHERES)
     links = [kinematics.link_index(link) for link, (centers, _) in spheres.items() for _ in centers]
     local = np.concatenate([centers for centers, _ in spheres.values()])

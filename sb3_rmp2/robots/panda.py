@@ -19,6 +19,7 @@ from typing import Any
 import torch
 from torch import nn
 
+from sb3_rmp2.envs.panda_reach import ARM_JOINTS, END_EFFECTOR, FINGER_JOINTS, FINGER_OPENING
 from sb3_rmp2.envs.spec import PandaSpec
 from sb3_rmp2.rmp.contract import LeafRMP, TaskMap
 from sb3_rmp2.rmp.rmps import CollisionBarrier, MaskedRMP, VelocityCap
@@ -30,9 +31,10 @@ from sb3_rmp2.robots.urdf import URDFTree, read_urdf
 
 __all__ = ["PANDA_ARM_JOINTS", "PANDA_GRAPHS", "PANDA_SPHERES", "PandaGraph", "panda_urdf", "panda_urdf_path"]
 
-PANDA_ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
-PANDA_END_EFFECTOR = "panda_grasptarget"
-PANDA_FINGERS = {"panda_finger_joint1": 0.04, "panda_finger_joint2": 0.04}
+# The joint names and finger opening are the env's (one source for the simulator and the graph).
+PANDA_ARM_JOINTS = ARM_JOINTS
+PANDA_END_EFFECTOR = END_EFFECTOR
+PANDA_FINGERS = dict.fromkeys(FINGER_JOINTS, FINGER_OPENING)
 """Finger joints, held open (not part of the configuration)."""
 PANDA_SPHERES = {f"panda_link{i}": 3 for i in range(8)} | {"panda_hand": 3, "panda_leftfinger": 1, "panda_rightfinger": 1}
 """Collision spheres per link (radii 3.7–12.8 cm, fitted to the collision meshes with a 5 mm margin)."""
