@@ -27,6 +27,7 @@ from .spec import DEFAULT_SPEC, PLACEHOLDER_RADIUS, PlanarArmSpec, PointReachSpe
 __all__ = [
     "DEFAULT_SPEC",
     "ENV_IDS",
+    "EPISODE_EVALUATION_TASKS",
     "EVALUATION_TASKS",
     "OUT_OF_DISTRIBUTION",
     "PLACEHOLDER_RADIUS",
@@ -93,9 +94,8 @@ def register_envs() -> None:
         PlanarArmConfig().horizon,
         evaluation={"arm": ("sb3_rmp2/PlanarArmReach-v0", {})},
     )
-    # The Panda (issue 17, first version) is a plain Gymnasium env, not yet a reaching task: it is
-    # registered with Gymnasium only, so the conformance suite and train.py's evaluation skip it.
-    # PyBullet is imported when it is made (the [panda] extra).
+    # The Panda is a plain Gymnasium env (PyBullet's physics), not a reaching task: registered with
+    # Gymnasium and evaluated episode by episode. PyBullet is imported when it is made ([panda]).
     for env_id, arguments in PANDA_ENV_IDS.items():
         if env_id not in registry:
             register(id=env_id, entry_point="sb3_rmp2.envs.panda_reach:PandaReachEnv", kwargs=arguments, max_episode_steps=100)
@@ -107,6 +107,13 @@ PANDA_ENV_IDS = {
 }
 """The Panda's ids and their :class:`~sb3_rmp2.envs.panda_reach.PandaReachConfig` arguments:
 0–3 spheres of radius 5–10 cm; out of distribution, always 3 of 8–15 cm."""
+
+
+EPISODE_EVALUATION_TASKS: dict[str, dict[str, tuple[str, dict[str, Any]]]] = {
+    env_id: {"train": ("sb3_rmp2/PandaReach-v0", {}), "ood": ("sb3_rmp2/PandaReachOOD-v0", {})} for env_id in PANDA_ENV_IDS
+}
+"""Envs without a native vec env, and how a policy trained on one is evaluated: label -> (env id,
+arguments), episode by episode through Gymnasium (``sb3_rmp2.evaluation.evaluate_episodes_on``)."""
 
 
 register_envs()

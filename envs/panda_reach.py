@@ -1,8 +1,9 @@
 """The Franka Panda reaching among spheres, simulated by PyBullet (``sb3_rmp2/PandaReach-v0``).
 
-Issue 17, first version: a single-robot Gymnasium env (vectorise it with SB3's ``DummyVecEnv`` or
-``SubprocVecEnv``; it is not yet a :class:`~sb3_rmp2.envs.reaching_task.ReachingTask`, so the
-native vec env, train.py's evaluation and the robot conformance suite do not cover it).
+A single-robot Gymnasium env (vectorise it with SB3's ``DummyVecEnv`` or ``SubprocVecEnv``); it
+is not a :class:`~sb3_rmp2.envs.reaching_task.ReachingTask` (its physics is PyBullet's, not numpy
+arrays), so it has no native vec env and the robot conformance suite does not cover it. train.py
+evaluates it episode by episode (``sb3_rmp2.evaluation.evaluate_episodes_on``).
 """
 
 from __future__ import annotations
@@ -121,7 +122,8 @@ class PandaReachEnv(gym.Env):
         states = self._p.getJointStates(self.robot, self.joints, physicsClientId=self.client)
         return np.array([s[0] for s in states]), np.array([s[1] for s in states])
 
-    def _end_effector(self) -> np.ndarray:
+    def end_effector_position(self) -> np.ndarray:
+        """The end effector's position (3,) in the world frame, as PyBullet computes it now."""
         link = self._p.getLinkState(self.robot, self.end_effector, computeForwardKinematics=True, physicsClientId=self.client)
         return np.array(link[4])
 
@@ -166,7 +168,7 @@ class PandaReachEnv(gym.Env):
         start_q = self._configuration_above_floor(rng)
         goal_q = self._configuration_above_floor(rng)
         self._set_configuration(goal_q)
-        self.goal = self._end_effector()
+        self.goal = self.end_effector_position()
         count = int(rng.integers(config.obstacles[0], config.obstacles[1] + 1))
         self.centers = np.zeros((spec.max_obstacles, 3))
         self.radii = np.full(spec.max_obstacles, PLACEHOLDER_RADIUS)
@@ -213,7 +215,7 @@ class PandaReachEnv(gym.Env):
             self._p.stepSimulation(physicsClientId=self.client)
             collision = collision or self._in_contact()
         self.steps += 1
-        distance = float(np.linalg.norm(self._end_effector() - self.goal))
+        distance = float(np.linalg.norm(self.end_effector_position() - self.goal))
         reward = -distance - config.collision_penalty * collision
         terminated = bool(collision and config.terminate_on_collision)
         truncated = self.steps >= config.horizon

@@ -10,7 +10,15 @@ import numpy as np
 from sb3_rmp2.envs import EVALUATION_TASKS
 from sb3_rmp2.vec_env import ReachingVecEnv
 
-__all__ = ["Evaluation", "Trajectory", "evaluate", "evaluate_on", "evaluate_planar_arm", "evaluate_point_reach"]
+__all__ = [
+    "Evaluation",
+    "Trajectory",
+    "evaluate",
+    "evaluate_episodes_on",
+    "evaluate_on",
+    "evaluate_planar_arm",
+    "evaluate_point_reach",
+]
 
 
 @dataclass
@@ -113,6 +121,82 @@ def evaluate_on(
     _check_episodes(episodes)
     env = ReachingVecEnv.from_id(env_id, episodes, **arguments)
     return evaluate(model, env, seed, keep_trajectories, deterministic, env_id if label is None else label)
+
+
+def evaluate_episodes_on(
+    env_id: str,
+    model,
+    episodes: int = 100,
+    seed: int = 0,
+    keep_trajectories: int = 0,
+    deterministic: bool = True,
+    label: str | None = None,
+    chunk: int = 16,
+    **arguments: Any,
+) -> Evaluation:
+    """:func:`evaluate_on` for a simulator env that has no native vec env (the Panda): ``episodes``
+    Gymnasium envs ``env_id`` (``arguments`` on top of its registered ones), reset with seeds
+    ``seed``, ``seed + 1``, ...; ``chunk`` of them step together so the policy runs batched, and an
+    episode's env stops at its end (a collision terminates).
+
+    The env reports ``info["collision"]``, ``info["is_success"]`` and ``info["distance_to_goal"]``;
+    kept trajectories are the top view (x, y) of ``env.unwrapped.end_effector_position()``.
+    """
+    import gymnasium as gym
+
+    _check_episodes(episodes)
+    returns, collided, successes, distances, trajectories = [], [], [], [], []
+    collision_steps = 0
+    for first in range(0, episodes, chunk):
+        envs = [gym.make(env_id, **arguments) for _ in range(min(chunk, episodes - first))]
+        try:
+            observations = np.stack([env.reset(seed=seed + first + i)[0] for i, env in enumerate(envs)])
+            kept = [first + i < keep_trajectories for i in range(len(envs))]
+            paths = [
+                [env.unwrapped.end_effector_position()[:2]] if keep else None for env, keep in zip(envs, kept, strict=True)
+            ]
+            running = np.ones(len(envs), dtype=bool)
+            chunk_returns = np.zeros(len(envs))
+            chunk_collided = np.zeros(len(envs), dtype=bool)
+            last_infos: list[dict[str, Any]] = [{} for _ in envs]
+            while running.any():
+                actions, _ = model.predict(observations, deterministic=deterministic)
+                for i in np.flatnonzero(running):
+                    observation, reward, terminated, truncated, info = envs[i].step(actions[i])
+                    observations[i] = observation
+                    chunk_returns[i] += reward
+                    chunk_collided[i] |= info["collision"]
+                    collision_steps += int(info["collision"])
+                    last_infos[i] = info
+                    if paths[i] is not None:
+                        paths[i].append(envs[i].unwrapped.end_effector_position()[:2])
+                    running[i] = not (terminated or truncated)
+            for env, path, info in zip(envs, paths, last_infos, strict=True):
+                if path is not None:
+                    unwrapped = env.unwrapped
+                    trajectories.append(
+                        Trajectory(
+                            np.array(path), unwrapped.goal[:2].copy(), unwrapped.centers[:, :2].copy(), unwrapped.radii.copy()
+                        )
+                    )
+                successes.append(bool(info["is_success"]))
+                distances.append(float(info["distance_to_goal"]))
+            returns.extend(chunk_returns)
+            collided.extend(chunk_collided)
+        finally:
+            for env in envs:
+                env.close()
+    return Evaluation(
+        variant=env_id if label is None else label,
+        episodes=episodes,
+        mean_return=float(np.mean(returns)),
+        median_return=float(np.median(returns)),
+        success_rate=float(np.mean(successes)),
+        collision_rate=float(np.mean(collided)),
+        collision_steps=collision_steps / episodes,
+        final_distance=float(np.mean(distances)),
+        trajectories=trajectories,
+    )
 
 
 def evaluate_point_reach(

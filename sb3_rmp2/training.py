@@ -366,18 +366,25 @@ def evaluation_suite(env_id: str, env_kwargs: dict[str, Any] | None = None) -> d
     layout is evaluated on the layout it was trained on; the suite's own arguments win."""
     from functools import partial
 
-    from sb3_rmp2.envs import EVALUATION_TASKS
-    from sb3_rmp2.evaluation import evaluate_on
+    from sb3_rmp2.envs import EPISODE_EVALUATION_TASKS, EVALUATION_TASKS
+    from sb3_rmp2.evaluation import evaluate_episodes_on, evaluate_on
 
+    evaluator, tasks = evaluate_on, EVALUATION_TASKS.get(env_id)
+    if tasks is None:
+        evaluator, tasks = evaluate_episodes_on, EPISODE_EVALUATION_TASKS.get(env_id, {})
     return {
-        label: partial(evaluate_on, eval_id, label=label, **{**(env_kwargs or {}), **arguments})
-        for label, (eval_id, arguments) in EVALUATION_TASKS.get(env_id, {}).items()
+        label: partial(evaluator, eval_id, label=label, **{**(env_kwargs or {}), **arguments})
+        for label, (eval_id, arguments) in tasks.items()
     }
 
 
 def plot_extent(env_id: str, env_kwargs: dict[str, Any] | None = None) -> float:
-    """Half-width in metres of trajectory plots: the largest view of the evaluation tasks (10 if none)."""
-    from sb3_rmp2.envs import EVALUATION_TASKS
+    """Half-width in metres of trajectory plots: the largest view of the evaluation tasks (10 if
+    none; 1 for an episode-evaluated simulator env: the Panda's workspace)."""
+    from sb3_rmp2.envs import EPISODE_EVALUATION_TASKS, EVALUATION_TASKS
+
+    if env_id in EPISODE_EVALUATION_TASKS:
+        return 1.0
     from sb3_rmp2.vec_env import reaching_task_of
 
     views = [

@@ -74,3 +74,49 @@ def test_the_safety_benchmark_runs(capsys):
     rows = panda_safety.main(["--inits", "1", "--first-init", "3", "--episodes", "1"])
     assert rows["RMP² random learned goal RMP"]["episodes"] == 1 and rows["attractor (no learning)"]["episodes"] == 1
     assert "| attractor (no learning) | 1 |" in capsys.readouterr().out
+
+
+class _Push:
+    """A policy that pushes every joint at ``action`` (a stand-in for a model's ``predict``)."""
+
+    def __init__(self, action: float) -> None:
+        self.action = action
+
+    def predict(self, observations, deterministic=True):
+        return np.full((len(observations), 7), self.action, dtype=np.float32), None
+
+
+def test_episode_evaluation_counts_each_episode_once_and_stops_it_at_a_collision():
+    from sb3_rmp2.evaluation import evaluate_episodes_on
+
+    still = evaluate_episodes_on(ENV_ID, _Push(0.0), episodes=3, seed=10_000, keep_trajectories=2, chunk=2)
+    assert still.episodes == 3 and still.collision_rate == 0.0
+    assert len(still.trajectories) == 2 and still.trajectories[0].positions.shape == (101, 2)
+    # A motionless arm's return is -horizon * its distance to the goal.
+    env = gym.make(ENV_ID)
+    env.reset(seed=10_000)
+    distance = np.linalg.norm(env.unwrapped.end_effector_position() - env.unwrapped.goal)
+    env.close()
+    assert still.trajectories[0].positions[0] == pytest.approx(still.trajectories[0].positions[-1], abs=1e-3)
+    assert still.final_distance > 0 and np.isfinite(still.mean_return)
+    single = evaluate_episodes_on(ENV_ID, _Push(0.0), episodes=1, seed=10_000)
+    assert single.mean_return == pytest.approx(-100 * distance, rel=1e-2)
+    # Full joint acceleration drives the arm of the first two tasks into the floor or an obstacle
+    # within a second: the collision ends those episodes (11 and 8 positions of path).
+    flailing = evaluate_episodes_on(ENV_ID, _Push(1.0), episodes=2, seed=10_000, keep_trajectories=2)
+    assert flailing.collision_rate == 1.0 and flailing.collision_steps == 1.0
+    assert max(len(t.positions) for t in flailing.trajectories) < 20
+    assert flailing.mean_return < -100
+
+
+def test_train_py_trains_and_evaluates_the_panda_in_and_out_of_distribution(tmp_path):
+    import json
+
+    from sb3_rmp2.cli import main
+
+    main(["--env", ENV_ID, "--iterations", "1", "--n-envs", "2", "--n-steps", "20", "--eval-episodes", "2",
+          "--out", str(tmp_path), "--no-progress-bar"])  # fmt: skip
+    run = tmp_path / "npg-rmp2-seed0"
+    evaluation = json.loads((run / "evaluation.json").read_text())
+    assert set(evaluation) == {"train", "ood"} and evaluation["ood"]["episodes"] == 2
+    assert (run / "trajectories.png").exists() and (run / "learning_curve.png").exists()
