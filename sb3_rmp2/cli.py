@@ -7,6 +7,7 @@
     sb3-rmp2 evaluate runs/default/npg-rmp2-seed0/model.zip --eval-episodes 200
     sb3-rmp2 plot runs/default                 # writes runs/default/learning_curves.png
     sb3-rmp2 experiment --iterations 500 --seeds 0 1 2 3 4 5 6 7 --workers 2 --out runs/paper
+    sb3-rmp2 experiment --preset paper-grid --executor ray --out runs/grid  # Fig. 2 on Ray (RAY_ADDRESS or local)
 
 Every run writes, under ``<out>/<algorithm>-<policy>-seed<k>/``: ``model.zip``, ``checkpoint.zip``
 (atomic, every ``--checkpoint-every`` iterations and on Ctrl-C), ``progress*.csv`` and
@@ -21,7 +22,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from sb3_rmp2.experiment import EXPERIMENT, experiment_command, experiment_configs
+from sb3_rmp2.executors import EXECUTORS, RunsFailedError, check_ray_installed
+from sb3_rmp2.experiment import EXPERIMENT, experiment_command, plan_experiment
 from sb3_rmp2.run_directory import RunDirectoryError
 from sb3_rmp2.training import (
     PAPER_PRESET,
@@ -102,9 +104,10 @@ def config_from_arguments(arguments: argparse.Namespace, given: list[str]) -> Tr
     values = {item.name: getattr(arguments, item.name) for item in dataclasses.fields(TrainConfig)}
     for name in JSON_OPTIONS:
         values[name] = json_object(values[name], f"--{name.replace('_', '-')}")
-    if values["preset"] == "paper":
+    if values["preset"] in ("paper", "paper-grid"):
         explicit = {token.split("=")[0][2:].replace("-", "_") for token in given if token.startswith("--")}
-        values.update({key: value for key, value in PAPER_PRESET.items() if key not in explicit})
+        preset = PAPER_PRESET | (dict(seeds=list(range(8))) if values["preset"] == "paper-grid" else {})
+        values.update({key: value for key, value in preset.items() if key not in explicit})
     return TrainConfig(**values)
 
 
@@ -159,7 +162,19 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="+",
         choices=EXPERIMENT,
         default=EXPERIMENT,
-        help=f"configurations to run (default: all {len(EXPERIMENT)})",
+        help=f"configurations to run (default: all {len(EXPERIMENT)}; --preset paper-grid: the paper's grid instead)",
+    )
+    experiment.add_argument(
+        "--executor",
+        choices=EXECUTORS,
+        default="process",
+        help="where the runs execute: process (a local pool of --workers processes) or ray (one CPU per run; a local"
+        " Ray of --workers CPUs, or the cluster at --ray-address / RAY_ADDRESS; needs the [ray] extra) (default: process)",
+    )
+    experiment.add_argument(
+        "--ray-address",
+        default=None,
+        help="address of a running Ray cluster, e.g. 127.0.0.1:6379 (default: RAY_ADDRESS if set, else a local Ray)",
     )
     return parser
 
@@ -179,17 +194,24 @@ def main(argv: list[str] | None = None) -> Any:
         if arguments.command == "plot":
             return plot_command(arguments.directories, arguments.out, arguments.metrics, arguments.best_so_far)
         config = config_from_arguments(arguments, argv[1:])
-        configurations = arguments.configs if arguments.command == "experiment" else [config.name]
-        for run_config in experiment_configs(config, configurations).values():
-            check_can_train(run_config)
+        if arguments.command == "experiment":
+            plan = plan_experiment(config, arguments.configs)
+            if arguments.executor == "ray":
+                check_ray_installed()
+        elif config.preset == "paper-grid":
+            raise ValueError("--preset paper-grid is a grid of runs: use `experiment --preset paper-grid`")
+        else:
+            check_can_train(config)
     except (ValueError, FileNotFoundError, MissingExtraError, RunDirectoryError) as error:
         parser.error(str(error))
     try:
         if arguments.command == "experiment":
-            return experiment_command(config, arguments.configs)
+            return experiment_command(plan, executor=arguments.executor, ray_address=arguments.ray_address)
         return train_command(config)
     except RunDirectoryError as error:  # a damaged checkpoint, found when a run loads it
         parser.exit(2, f"{parser.prog}: error: {error}\n")
+    except RunsFailedError as error:
+        parser.exit(1, f"{parser.prog}: error: {error}\n")
 
 
 if __name__ == "__main__":

@@ -128,8 +128,9 @@ class TrainConfig:
     preset: str | None = field(
         default=None,
         metadata={
-            "help": "paper: the paper's 500 iterations and policy class (explicit options win)",
-            "choices": ("paper",),
+            "help": "paper: the paper's 500 iterations and policy class (explicit options win); paper-grid (experiment"
+            " only): that, 8 seeds, and the neural net's grid of the paper's Fig. 2",
+            "choices": ("paper", "paper-grid"),
             "default_text": "none",
         },
     )
@@ -339,7 +340,8 @@ def train_run(config: TrainConfig, seed: int) -> dict[str, Any]:
         print(f"interrupted: saved {path} at {model.num_timesteps} timesteps; continue with --resume", flush=True)
         raise SystemExit(130) from None
     wall = time.perf_counter() - start
-    checkpoints.save()
+    if remaining > 0:  # (a resumed run that had finished trained nothing: its checkpoint stands)
+        checkpoints.save()
     atomic_save(model, directory / "model.zip")
     summary: dict[str, Any] = dict(
         name=config.name,
