@@ -1,39 +1,132 @@
-"""RL Zoo trains RMP2Policy from a yml with no graph arguments, and refuses normalised observations."""
+"""RL Zoo as a front end (issue 18): ``python -m sb3_rmp2.zoo train|enjoy`` with NPG, the shipped
+hyperparameter files, and ``--optimize`` with RMP2Policy."""
 
 from __future__ import annotations
 
-import subprocess
 import sys
 
 import pytest
+import yaml
 
 pytest.importorskip("rl_zoo3")
+optuna = pytest.importorskip("optuna")
 
-ARM = "sb3_rmp2/PlanarArmReach-v0"
+from sb3_rmp2 import training  # noqa: E402
+from sb3_rmp2.zoo import hyperparams_file, register_with_zoo  # noqa: E402
+from sb3_rmp2.zoo.__main__ import main, with_default_conf_file  # noqa: E402
+from sb3_rmp2.zoo.samplers import policy_aware_sampler, sample_npg_params  # noqa: E402
 
-
-def zoo_train(tmp_path, hyperparams: str) -> subprocess.CompletedProcess:
-    config = tmp_path / "arm.yml"
-    config.write_text(
-        f"{ARM}:\n  policy: 'RMP2Policy'\n  n_timesteps: 64\n  n_envs: 2\n  n_steps: 16\n  batch_size: 16\n{hyperparams}"
-    )
-    command = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", ARM, "--gym-packages", "sb3_rmp2"]
-    command += ["-conf", str(config), "-f", str(tmp_path / "logs"), "--seed", "0"]
-    return subprocess.run(command, capture_output=True, text=True, timeout=600, cwd=tmp_path)
+ENV_ID = "sb3_rmp2/PointReach-v0"
+ALGORITHMS = ("npg", "ppo", "a2c", "trpo")
+SMALL = ["--hyperparams", "n_envs:2", "--eval-episodes", "2", "--eval-freq", "200"]
 
 
-def test_rl_zoo_trains_the_arm_with_the_registrys_graph(tmp_path):
-    result = zoo_train(tmp_path, "  n_epochs: 1\n")
-    assert result.returncode == 0, result.stderr[-3000:]
+def zoo(monkeypatch, *argv: str) -> None:
+    monkeypatch.setattr(sys, "argv", ["unused"])  # restored after the test; main sets it for the zoo
+    main(list(argv))
+
+
+def test_zoo_trains_npg_with_the_shipped_file_then_enjoys_it(tmp_path, monkeypatch):
+    zoo(monkeypatch, "train", "--algo", "npg", "--env", ENV_ID, "-f", str(tmp_path), "-n", "400", *SMALL)
+    (run,) = (tmp_path / "npg").iterdir()
+    assert run.name == "sb3_rmp2-PointReach-v0_1"
+    # the zoo dumps an OrderedDict, which only the unsafe loader reads (a file this test wrote)
+    settings = dict(yaml.load((run / "sb3_rmp2-PointReach-v0" / "config.yml").read_text(), Loader=yaml.UnsafeLoader))
+    assert settings["policy"] == "RMP2Policy" and settings["step_size"] == 0.1 and settings["n_critic_updates"] == 10
+    assert {"evaluations.npz", "sb3_rmp2-PointReach-v0.zip"} <= {path.name for path in run.iterdir()}
+    assert list(run.glob("*monitor.csv"))
+    from sb3_rmp2 import NPG
+
+    model = NPG.load(run / "sb3_rmp2-PointReach-v0.zip")
+    assert type(model.policy.graph.goal_rmp).__name__ == "ResidualGoalRMP"
+    zoo(monkeypatch, "enjoy", "--algo", "npg", "--env", ENV_ID, "-f", str(tmp_path), "--no-render", "-n", "100")
+
+
+def test_a_two_trial_optimisation_of_ppo_with_rmp2_policy_completes_in_a_shared_journal(tmp_path, monkeypatch):
+    pytest.importorskip("pandas")  # the zoo writes its report with it
+    storage = tmp_path / "study.log"
+    optimize = ["--optimize", "--n-trials", "2", "--n-evaluations", "1", "--sampler", "random", "--pruner", "none"]
+    argv = ["train", "--algo", "ppo", "--env", ENV_ID, "-f", str(tmp_path), "-n", "200", *SMALL, *optimize]
+    zoo(monkeypatch, *argv, "--storage", str(storage), "--study-name", "ppo-point")
+    journal = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(storage)))
+    study = optuna.load_study(study_name="ppo-point", storage=journal)
+    assert [trial.state for trial in study.trials] == [optuna.trial.TrialState.COMPLETE] * 2
+
+
+def test_samplers_keep_pi_empty_and_the_files_policy_settings():
+    from rl_zoo3.hyperparams_opt import sample_ppo_params
     from stable_baselines3 import PPO
 
-    from sb3_rmp2.robots import PlanarArmGraph
+    from sb3_rmp2.vec_env import PointReachVecEnv
 
-    (model_path,) = (tmp_path / "logs" / "ppo").glob("*/sb3_rmp2-PlanarArmReach-v0.zip")
-    assert type(PPO.load(model_path).policy.graph) is PlanarArmGraph
+    trial = optuna.trial.FixedTrial(
+        dict(batch_size_pow=6, n_steps_pow=7, one_minus_gamma=0.01, one_minus_gae_lambda=0.05, learning_rate=1e-3,
+             ent_coef=1e-8, clip_range=0.2, n_epochs=1, max_grad_norm=0.5, net_arch="tiny", activation_fn="relu")
+    )  # fmt: skip
+    file_settings = dict(policy="RMP2Policy", policy_kwargs=dict(graph="residual", log_std_init=0.0))
+    sampled = policy_aware_sampler(sample_ppo_params, file_settings)(trial, 2, 2, {})
+    assert sampled["policy_kwargs"]["net_arch"] == dict(pi=[], vf=[64])
+    assert sampled["policy_kwargs"]["graph"] == "residual" and sampled["policy_kwargs"]["log_std_init"] == 0.0
+    model = PPO("RMP2Policy", PointReachVecEnv(2), **sampled)
+    assert type(model.policy.graph.goal_rmp).__name__ == "ResidualGoalRMP"
+    # NPG's sampler: its step size, initial std (over the file's) and value fit.
+    npg_trial = optuna.trial.FixedTrial(
+        dict(step_size=0.05, log_std_init=-0.5, learning_rate=1e-3, n_critic_updates=5, batch_size=64)
+    )
+    npg = policy_aware_sampler(sample_npg_params, file_settings)(npg_trial, 2, 2, {})
+    assert npg["step_size"] == 0.05 and npg["policy_kwargs"] == dict(graph="residual", log_std_init=-0.5)
+    # A neural-net policy keeps the zoo's network.
+    mlp = policy_aware_sampler(sample_ppo_params, dict(policy="MlpPolicy"))(trial, 2, 2, {})
+    assert mlp["policy_kwargs"]["net_arch"] == dict(pi=[64], vf=[64])
 
 
-def test_rl_zoo_normalize_true_is_refused_with_what_to_do(tmp_path):
-    result = zoo_train(tmp_path, "  n_epochs: 1\n  normalize: true\n")
-    assert result.returncode != 0
-    assert "not in the env's units" in result.stderr and "norm_obs" in result.stderr
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+def test_the_shipped_files_hold_train_pys_settings_for_every_registered_env(algorithm, tmp_path):
+    """A model made from the file's entry equals the one train.py makes (settings, policy, graph)."""
+    import gymnasium as gym
+
+    import sb3_rmp2.envs
+
+    register_with_zoo()
+    from rl_zoo3.utils import ALGOS
+
+    entries = yaml.safe_load(hyperparams_file(algorithm).read_text())
+    registered = [env_id for env_id in gym.registry if env_id.startswith("sb3_rmp2/")]
+    assert set(registered) <= set(entries) and set(sb3_rmp2.envs.EVALUATION_TASKS) <= set(entries)
+    settings = dict(entries[ENV_ID])
+    for key in ("n_timesteps", "n_envs", "env_kwargs"):
+        settings.pop(key)
+    policy, policy_kwargs = settings.pop("policy"), eval(settings.pop("policy_kwargs"))
+    config = training.TrainConfig(algorithm=algorithm)  # 32 robots, as the files
+    env = training.make_env(config, seed=0)
+    ours = training.make_model(config, 0, env, tmp_path)
+    theirs = ALGOS[algorithm](policy, env, policy_kwargs=policy_kwargs, **settings)
+    for name in (
+        "n_steps",
+        "gamma",
+        "gae_lambda",
+        "batch_size",
+        "learning_rate",
+        "n_epochs",
+        "step_size",
+        "n_critic_updates",
+        "target_kl",
+    ):
+        assert getattr(theirs, name, None) == getattr(ours, name, None), name
+    assert type(theirs.policy.graph.goal_rmp) is type(ours.policy.graph.goal_rmp)
+    assert theirs.policy.log_std.tolist() == ours.policy.log_std.tolist()
+    assert entries["sb3_rmp2/PointReach-v0"]["n_timesteps"] == config.iterations * 32 * 100
+    assert entries["sb3_rmp2/PointReach-v0"]["env_kwargs"] == {"collision_check": config.training_collision_check}
+
+
+def test_the_conf_file_defaults_to_the_shipped_one_unless_given():
+    assert with_default_conf_file(["--algo", "npg"])[-2:] == ["--conf-file", str(hyperparams_file("npg"))]
+    assert with_default_conf_file(["--algo=trpo"])[-1] == str(hyperparams_file("trpo"))
+    assert with_default_conf_file([])[-1] == str(hyperparams_file("ppo"))  # the zoo's default algorithm
+    assert with_default_conf_file(["--algo", "npg", "-conf", "mine.yml"]) == ["--algo", "npg", "-conf", "mine.yml"]
+    assert with_default_conf_file(["--algo", "sac"]) == ["--algo", "sac"]  # no shipped file: the zoo's own
+
+
+def test_usage_without_a_command():
+    with pytest.raises(SystemExit, match=r"python -m sb3_rmp2\.zoo"):
+        main([])
