@@ -1,4 +1,5 @@
-"""Training callbacks: collision statistics of the rollouts, and atomic checkpoints."""
+"""Training callbacks: collision statistics of the rollouts, atomic checkpoints, and the
+evaluation history RL Zoo's plots read (``evaluations.npz``)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,14 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-__all__ = ["AtomicCheckpointCallback", "CollisionStatsCallback", "atomic_save", "atomic_write_json"]
+__all__ = [
+    "AtomicCheckpointCallback",
+    "CollisionStatsCallback",
+    "EvaluationHistoryCallback",
+    "atomic_save",
+    "atomic_write_json",
+    "monitor_rows",
+]
 
 
 def atomic_save(model, path: Path) -> None:
@@ -26,6 +34,20 @@ def atomic_write_json(data: dict[str, Any], path: Path) -> None:
     temporary = path.with_name(path.name + ".tmp")
     temporary.write_text(json.dumps(data, indent=2, default=str))
     os.replace(temporary, path)
+
+
+def atomic_savez(path: Path, **arrays: np.ndarray) -> None:
+    """``np.savez(path, **arrays)`` through a temporary file and ``os.replace``."""
+    path = Path(path)
+    temporary = path.with_name(path.name + ".tmp.npz")
+    np.savez(temporary, **arrays)
+    os.replace(temporary, path)
+
+
+def monitor_rows(directory: Path) -> dict[str, int]:
+    """Episodes logged so far in each of the run's ``*monitor.csv`` files (SB3's monitors flush
+    every row), by file name; the two header lines are not counted."""
+    return {path.name: max(0, len(path.read_text().splitlines()) - 2) for path in sorted(Path(directory).glob("*monitor.csv"))}
 
 
 class CollisionStatsCallback(BaseCallback):
@@ -88,7 +110,58 @@ class AtomicCheckpointCallback(BaseCallback):
         return True
 
     def save(self) -> Path:
+        """Save ``checkpoint.zip``, then ``checkpoint.json``: its timesteps and the episodes the
+        monitors had logged, so a resume drops what comes after (see ``keep_logged_iterations_up_to``)."""
         path = self.directory / "checkpoint.zip"
         atomic_save(self.model, path)
-        atomic_write_json({"num_timesteps": self.model.num_timesteps}, self.directory / "checkpoint.json")
+        state = {"num_timesteps": self.model.num_timesteps, "monitor_rows": monitor_rows(self.directory)}
+        atomic_write_json(state, self.directory / "checkpoint.json")
         return path
+
+
+class EvaluationHistoryCallback(BaseCallback):
+    """Evaluates the deterministic policy every ``every`` iterations and after the last one, and
+    writes the history as SB3's ``EvalCallback`` does (``evaluations.npz``: ``timesteps`` (n,),
+    ``results`` and ``ep_lengths`` (n, episodes)), which ``rl_zoo3.plots.all_plots`` reads.
+
+    :param evaluate: ``evaluate(model, episodes=, seed=)`` -> :class:`sb3_rmp2.evaluation.Evaluation`.
+    :param path: where ``evaluations.npz`` goes; entries already there (a resumed run, trimmed to
+        its checkpoint) are kept.
+    """
+
+    def __init__(self, evaluate, path: Path, every: int, episodes: int, seed: int) -> None:
+        super().__init__()
+        if every < 1 or episodes < 1:
+            raise ValueError(f"every and episodes must be >= 1, got {every} and {episodes}")
+        self.evaluate, self.path, self.every, self.episodes, self.seed = evaluate, Path(path), every, episodes, seed
+        self._iterations = 0
+        self.timesteps, self.results, self.lengths = [], [], []
+        if self.path.exists():
+            with np.load(self.path) as saved:
+                self.timesteps, self.results, self.lengths = (
+                    list(saved[key]) for key in ("timesteps", "results", "ep_lengths")
+                )
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_start(self) -> None:
+        # Called before each rollout, i.e. after the previous iteration's update.
+        if self._iterations and self._iterations % self.every == 0:
+            self.record()
+        self._iterations += 1
+
+    def _on_training_end(self) -> None:
+        if not self.timesteps or self.timesteps[-1] != self.model.num_timesteps:
+            self.record()
+
+    def record(self) -> None:
+        evaluation = self.evaluate(self.model, episodes=self.episodes, seed=self.seed)
+        self.timesteps.append(self.model.num_timesteps)
+        self.results.append(np.asarray(evaluation.episode_returns))
+        self.lengths.append(np.asarray(evaluation.episode_lengths))
+        self.logger.record("eval/mean_reward", float(np.mean(evaluation.episode_returns)))
+        self.logger.record("eval/success_rate", evaluation.success_rate)
+        atomic_savez(
+            self.path, timesteps=np.array(self.timesteps), results=np.array(self.results), ep_lengths=np.array(self.lengths)
+        )

@@ -48,11 +48,14 @@ class Evaluation:
     final_distance: float
     """Mean distance to the goal at the end of the episode."""
     trajectories: list[Trajectory] = field(default_factory=list, repr=False)
+    episode_returns: list[float] = field(default_factory=list, repr=False)
+    episode_lengths: list[int] = field(default_factory=list, repr=False)
 
     def summary(self) -> dict[str, Any]:
-        """The statistics, without trajectories (JSON-ready)."""
+        """The statistics, without trajectories and per-episode lists (JSON-ready)."""
         data = asdict(self)
-        data.pop("trajectories")
+        for name in ("trajectories", "episode_returns", "episode_lengths"):
+            data.pop(name)
         return data
 
 
@@ -98,6 +101,8 @@ def evaluate(
         collision_steps=float(collision_steps.mean()),
         final_distance=float(np.mean([info["distance_to_goal"] for info in infos])),
         trajectories=[Trajectory(np.array(path), *task) for path, task in zip(paths, tasks, strict=True)],
+        episode_returns=returns.tolist(),
+        episode_lengths=[env.max_episode_steps] * episodes,
     )
 
 
@@ -145,7 +150,7 @@ def evaluate_episodes_on(
     import gymnasium as gym
 
     _check_episodes(episodes)
-    returns, collided, successes, distances, trajectories = [], [], [], [], []
+    returns, lengths, collided, successes, distances, trajectories = [], [], [], [], [], []
     collision_steps = 0
     for first in range(0, episodes, chunk):
         envs = [gym.make(env_id, **arguments) for _ in range(min(chunk, episodes - first))]
@@ -157,6 +162,7 @@ def evaluate_episodes_on(
             ]
             running = np.ones(len(envs), dtype=bool)
             chunk_returns = np.zeros(len(envs))
+            chunk_lengths = np.zeros(len(envs), dtype=int)
             chunk_collided = np.zeros(len(envs), dtype=bool)
             last_infos: list[dict[str, Any]] = [{} for _ in envs]
             while running.any():
@@ -165,6 +171,7 @@ def evaluate_episodes_on(
                     observation, reward, terminated, truncated, info = envs[i].step(actions[i])
                     observations[i] = observation
                     chunk_returns[i] += reward
+                    chunk_lengths[i] += 1
                     chunk_collided[i] |= info["collision"]
                     collision_steps += int(info["collision"])
                     last_infos[i] = info
@@ -181,7 +188,8 @@ def evaluate_episodes_on(
                     )
                 successes.append(bool(info["is_success"]))
                 distances.append(float(info["distance_to_goal"]))
-            returns.extend(chunk_returns)
+            returns.extend(chunk_returns.tolist())
+            lengths.extend(chunk_lengths.tolist())
             collided.extend(chunk_collided)
         finally:
             for env in envs:
@@ -196,6 +204,8 @@ def evaluate_episodes_on(
         collision_steps=collision_steps / episodes,
         final_distance=float(np.mean(distances)),
         trajectories=trajectories,
+        episode_returns=returns,
+        episode_lengths=lengths,
     )
 
 

@@ -4,16 +4,21 @@ logged iteration kept exactly once."""
 from __future__ import annotations
 
 import csv
+import json
 import os
 import shutil
 import zipfile
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 __all__ = [
     "RunDirectoryError",
     "check_run_directory",
     "keep_logged_iterations_up_to",
     "load_checkpoint",
+    "load_checkpoint_state",
     "prepare_run_directory",
     "run_directory",
 ]
@@ -65,11 +70,43 @@ def load_checkpoint(algorithm: type, checkpoint: Path, env, device: str):
         ) from error
 
 
-def keep_logged_iterations_up_to(directory: Path, timesteps: int) -> None:
-    """Before a resume: drop, from every ``progress*.csv`` segment, the rows logged after the
-    checkpoint (``time/total_timesteps > timesteps``, which the resumed run logs again), then move
-    ``progress.csv`` to ``progress.<k>.csv`` (SB3's CSV logger overwrites it). Segments are
-    rewritten through a temporary file and ``os.replace``, so an interruption loses no row."""
+def load_checkpoint_state(checkpoint: Path) -> dict[str, Any]:
+    """What a resume must cut the logs back to: the checkpoint's ``num_timesteps`` (read from the
+    zip itself) and the episodes each monitor file had logged (from ``checkpoint.json``; None if
+    that file belongs to another checkpoint, as after a crash between writing the two)."""
+    try:
+        with zipfile.ZipFile(checkpoint) as archive:
+            timesteps = int(json.loads(archive.read("data"))["num_timesteps"])
+    except (zipfile.BadZipFile, KeyError, ValueError) as error:
+        raise RunDirectoryError(
+            f"checkpoint {checkpoint} is damaged ({type(error).__name__}: {error}); pass --overwrite to start this run afresh"
+        ) from error
+    state_path = checkpoint.with_suffix(".json")
+    state = json.loads(state_path.read_text()) if state_path.exists() else {}
+    rows = state.get("monitor_rows") if state.get("num_timesteps") == timesteps else None
+    return {"num_timesteps": timesteps, "monitor_rows": rows}
+
+
+def _rewrite(path: Path, text: str) -> None:
+    temporary = path.with_name(path.name + ".tmp")
+    temporary.write_text(text)
+    os.replace(temporary, path)
+
+
+def keep_logged_iterations_up_to(directory: Path, state: dict[str, Any]) -> None:
+    """Before a resume from a checkpoint (``state``: :func:`load_checkpoint_state`), drop what was
+    logged after it, which the resumed run logs again, and start new log segments:
+
+    - ``progress*.csv``: rows with ``time/total_timesteps`` past the checkpoint; ``progress.csv``
+      moves to ``progress.<k>.csv`` (SB3's CSV logger overwrites it);
+    - ``*monitor.csv``: episodes past the recorded count (without one: past the checkpoint's
+      timesteps, counting episode lengths); the current files move to ``resumed<k>-<name>``
+      (RL Zoo's ``load_results`` reads every ``*monitor.csv`` and orders rows by time);
+    - ``evaluations.npz``: evaluations past the checkpoint.
+
+    Files are rewritten through a temporary file and ``os.replace``, so an interruption loses nothing.
+    """
+    timesteps = state["num_timesteps"]
     segments = sorted(directory.glob("progress*.csv"))
     for path in segments:
         with open(path, newline="") as handle:
@@ -86,3 +123,28 @@ def keep_logged_iterations_up_to(directory: Path, timesteps: int) -> None:
     current = directory / "progress.csv"
     if current.exists():
         current.rename(directory / f"progress.{len(segments)}.csv")
+
+    monitors = sorted(directory.glob("*monitor.csv"))
+    current_monitors = [path for path in monitors if not path.name.startswith("resumed")]
+    resumes = 1 + len({path.name.split("-", 1)[0] for path in monitors if path.name.startswith("resumed")})
+    for path in monitors:
+        header, columns, *rows = path.read_text().splitlines()
+        recorded = (state.get("monitor_rows") or {}).get(path.name)
+        if recorded is None:  # keep the episodes that fit in the checkpoint's timesteps
+            per_file = timesteps / max(1, len(current_monitors))
+            lengths = np.cumsum([int(row.split(",")[1]) for row in rows]) if rows else np.array([])
+            recorded = int(np.searchsorted(lengths, per_file, side="right"))
+        if recorded < len(rows):
+            _rewrite(path, "\n".join([header, columns, *rows[:recorded]]) + "\n")
+    for path in current_monitors:
+        path.rename(directory / f"resumed{resumes}-{path.name}")
+
+    history = directory / "evaluations.npz"
+    if history.exists():
+        with np.load(history) as saved:
+            arrays = {key: saved[key] for key in saved.files}
+        kept = arrays["timesteps"] <= timesteps
+        if not kept.all():
+            temporary = history.with_name("evaluations.tmp.npz")
+            np.savez(temporary, **{key: value[kept] for key, value in arrays.items()})
+            os.replace(temporary, history)

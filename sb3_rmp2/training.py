@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import time
 import warnings
 from concurrent.futures import ProcessPoolExecutor
@@ -23,6 +24,7 @@ from sb3_rmp2.run_directory import (
     check_run_directory,
     keep_logged_iterations_up_to,
     load_checkpoint,
+    load_checkpoint_state,
     prepare_run_directory,
     run_directory,
 )
@@ -122,6 +124,13 @@ class TrainConfig:
         metadata={"help": "seed of the evaluation tasks; tune settings on another one than the results use"},
     )
     checkpoint_every: int = field(default=10, metadata={"help": "iterations between atomic checkpoints"})
+    eval_every: int = field(
+        default=10,
+        metadata={
+            "help": "iterations between evaluations during training, 20 episodes each, written to evaluations.npz"
+            " as SB3's EvalCallback writes it (0: none)"
+        },
+    )
     resume: bool = field(default=False, metadata={"help": "continue each run from its checkpoint.zip"})
     overwrite: bool = field(default=False, metadata={"help": "delete an existing run in the same directory first"})
     device: str = field(default="cpu", metadata={"help": "torch device (cpu, cuda, auto)"})
@@ -178,6 +187,8 @@ class TrainConfig:
         for name in ("iterations", "n_envs", "n_steps", "workers", "eval_episodes", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
+        if self.eval_every < 0:
+            raise ValueError(f"--eval-every must be >= 0, got {self.eval_every}")
         if self.timesteps is not None and self.timesteps < 1:
             raise ValueError(f"--timesteps must be >= 1, got {self.timesteps}")
         if self.resume and self.overwrite:
@@ -222,25 +233,28 @@ def algorithm_class(name: str) -> type:
     raise ValueError(f"--algorithm must be one of {ALGORITHMS}, got {name!r}")
 
 
-def make_env(config: TrainConfig, seed: int):
+def make_env(config: TrainConfig, seed: int, monitor_directory: Path | None = None):
     """The training vector env: the native batched one for reaching envs, SB3's make_vec_env otherwise.
 
     ``--training-collision-check`` sets the env's ``collision_check`` where its config has one.
+    With ``monitor_directory``, the episodes are logged there as SB3's monitors log them
+    (``monitor.csv``, or ``<k>.monitor.csv`` per env of ``make_vec_env``), which RL Zoo's plots read.
     """
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import VecMonitor
 
     from sb3_rmp2.vec_env import ReachingVecEnv, reaching_env_class
 
+    monitor = None if monitor_directory is None else str(monitor_directory)
     env_class = reaching_env_class(config.env)
     if env_class is None:
-        return make_vec_env(config.env, n_envs=config.n_envs, seed=seed, env_kwargs=config.env_kwargs)
+        return make_vec_env(config.env, n_envs=config.n_envs, seed=seed, env_kwargs=config.env_kwargs, monitor_dir=monitor)
     env_kwargs = dict(config.env_kwargs)
     if "collision_check" in env_class.task_class.config_class.__dataclass_fields__:
         env_kwargs = {"collision_check": config.training_collision_check, **env_kwargs}
     env = ReachingVecEnv.from_id(config.env, config.n_envs, **env_kwargs)
     env.seed(seed)
-    return VecMonitor(env)
+    return VecMonitor(env, filename=monitor)
 
 
 _warned_about_tensorboard = False
@@ -309,29 +323,50 @@ def train_run(config: TrainConfig, seed: int) -> dict[str, Any]:
     """Train one seed (or resume it), save, evaluate and plot; return a summary."""
     import torch
 
-    from sb3_rmp2.callbacks import AtomicCheckpointCallback, CollisionStatsCallback, atomic_save, atomic_write_json
+    from sb3_rmp2.callbacks import (
+        AtomicCheckpointCallback,
+        CollisionStatsCallback,
+        EvaluationHistoryCallback,
+        atomic_save,
+        atomic_write_json,
+    )
 
     if config.workers > 1:
         torch.set_num_threads(1)
-    env = make_env(config, seed)
     directory = run_directory(config.out, config.name, seed)
     checkpoint = prepare_run_directory(directory, config.resume, config.overwrite)
     if checkpoint is not None:
+        # Before the env opens new monitor files: drop what was logged after the checkpoint.
+        keep_logged_iterations_up_to(directory, load_checkpoint_state(checkpoint))
+    env = make_env(config, seed, monitor_directory=directory)
+    if checkpoint is not None:
         model = load_checkpoint(algorithm_class(config.algorithm), checkpoint, env, config.device)
-        keep_logged_iterations_up_to(directory, model.num_timesteps)
         model.set_logger(make_logger(directory))
     else:
         model = make_model(config, seed, env, directory)
     atomic_write_json(dataclasses.asdict(config) | {"seed": seed}, directory / "config.json")
+    link_for_rl_zoo(config, seed, directory)
     collisions = CollisionStatsCallback()
     checkpoints = AtomicCheckpointCallback(directory, every=config.checkpoint_every)
+    callbacks = [collisions, checkpoints]
+    suite = evaluation_suite(config.env, config.env_kwargs)
+    if suite and config.eval_every > 0:
+        callbacks.append(
+            EvaluationHistoryCallback(
+                next(iter(suite.values())),
+                directory / "evaluations.npz",
+                config.eval_every,
+                min(config.eval_episodes, HISTORY_EPISODES),
+                config.eval_seed,
+            )
+        )
     remaining = config.total_timesteps - (0 if checkpoint is None else model.num_timesteps)
     start = time.perf_counter()
     try:
         if remaining > 0:
             model.learn(
                 remaining,
-                callback=[collisions, checkpoints],
+                callback=callbacks,
                 reset_num_timesteps=checkpoint is None,
                 progress_bar=config.progress_bar and config.workers == 1,
             )
@@ -358,6 +393,28 @@ def train_run(config: TrainConfig, seed: int) -> dict[str, Any]:
         summary["evaluation"] = evaluate_and_plot(model, config, directory, seed)
     atomic_write_json(summary, directory / "summary.json")
     return summary
+
+
+HISTORY_EPISODES = 20
+"""Episodes of each evaluation during training (``evaluations.npz``); the final one has ``--eval-episodes``."""
+
+
+def link_for_rl_zoo(config: TrainConfig, seed: int, directory: Path) -> None:
+    """Make the run visible to RL Zoo's plot scripts, which look for ``<folder>/<algo>/<env>_<k>/``:
+    ``<out>/zoo/<policy>/<algorithm>/<env id with - for />_<seed>`` is a link to the run, so
+    ``python -m rl_zoo3.plots.all_plots -a npg -e PointReach-v0 -f <out>/zoo/rmp2 <out>/zoo/nn``
+    compares the policies (and ``plot_train`` reads the monitors)."""
+    link = Path(config.out) / "zoo" / config.policy / config.algorithm / f"{config.env.replace('/', '-')}_{seed}"
+    target = Path("..", "..", "..", directory.name)  # relative: the folder can move
+    if link.is_symlink() and Path(os.readlink(link)) == target:
+        return
+    link.parent.mkdir(parents=True, exist_ok=True)
+    if link.is_symlink():
+        link.unlink()
+    try:
+        link.symlink_to(target, target_is_directory=True)
+    except OSError as error:  # e.g. a file system without links: the run itself is unaffected
+        warnings.warn(f"could not link {link} to the run for RL Zoo's plots ({error})", stacklevel=2)
 
 
 def evaluation_suite(env_id: str, env_kwargs: dict[str, Any] | None = None) -> dict[str, Any]:

@@ -49,7 +49,13 @@ def test_help_lists_every_subcommand_with_one_line_each(capsys):
 
 def test_train_help_shows_choices_and_exactly_one_default_per_option(capsys):
     text = help_text(["train", "--help"], capsys)
-    for choices in ("{npg,ppo,trpo,a2c}", "{rmp2,nn}", "{sampled,full}", "{auto,reverse,forward,direct}", "{paper}"):
+    for choices in (
+        "{npg,ppo,trpo,a2c}",
+        "{rmp2,nn}",
+        "{sampled,full}",
+        "{auto,reverse,forward,direct}",
+        "{paper,paper-grid}",
+    ):
         assert choices in text
     entries = option_helps(text)
     assert len(entries) > 20

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
 
+import numpy as np
 import pytest
 
 from sb3_rmp2 import NPG, cli, training
@@ -85,12 +87,46 @@ def test_a_killed_run_resumes_with_each_iteration_logged_once(tmp_path, monkeypa
         return real_save(self) if len(saves) == 1 else None
 
     monkeypatch.setattr(AtomicCheckpointCallback, "save", save_once)
-    cli.main(["train", "--iterations", "3", "--out", str(tmp_path), *TINY, "--checkpoint-every", "2"])
+    cli.main(["train", "--iterations", "3", "--out", str(tmp_path), *TINY, "--checkpoint-every", "2", "--eval-every", "2"])
     directory = tmp_path / "npg-rmp2-seed0"
     assert list(read_progress(directory)["time/total_timesteps"]) == [400, 800, 1200]
     monkeypatch.setattr(AtomicCheckpointCallback, "save", real_save)
-    cli.main(["train", "--iterations", "4", "--resume", "--out", str(tmp_path), *TINY])
+    cli.main(["train", "--iterations", "4", "--resume", "--out", str(tmp_path), *TINY, "--eval-every", "2"])
     assert list(read_progress(directory)["time/total_timesteps"]) == [400, 800, 1200, 1600]
+    # RL Zoo's files too: the 4 robots' episodes of iterations 1-2, then those of the resumed 3-4
+    # (not the lost run's iteration 3), and evaluations every 2 iterations and at the end.
+    from stable_baselines3.common.monitor import load_results
+
+    assert len(load_results(str(directory))) == 4 * 4
+    assert sorted(path.name for path in directory.glob("*monitor.csv")) == ["monitor.csv", "resumed1-monitor.csv"]
+    with np.load(directory / "evaluations.npz") as history:
+        assert list(history["timesteps"]) == [800, 1600] and history["results"].shape == (2, 4)
+
+
+def test_runs_write_what_rl_zoo_plots_read(tmp_path):
+    """``rl_zoo3.plots.all_plots`` reads evaluations.npz through the zoo-style links, ``plot_train``
+    the monitors (``load_results``)."""
+    import pickle
+    import subprocess
+
+    from stable_baselines3.common.monitor import load_results
+
+    pytest.importorskip("seaborn")
+    pytest.importorskip("scipy")
+    cli.main(["train", "--iterations", "2", "--eval-every", "1", "--seeds", "0", "1", "--out", str(tmp_path), *TINY])
+    folder = tmp_path / "zoo" / "rmp2"
+    links = sorted(path.name for path in (folder / "npg").iterdir())
+    assert links == ["sb3_rmp2-PointReach-v0_0", "sb3_rmp2-PointReach-v0_1"]
+    assert len(load_results(str(folder / "npg" / links[0]))) == 2 * 4
+    output = tmp_path / "zoo.pkl"
+    command = [sys.executable, "-m", "rl_zoo3.plots.all_plots", "-a", "npg", "-e", "PointReach-v0", "-f", str(folder)]
+    subprocess.run(
+        [*command, "--no-display", "-o", str(output)], check=True, capture_output=True, env={**os.environ, "MPLBACKEND": "Agg"}
+    )
+    with open(f"{output}.pkl", "rb") as handle:  # all_plots adds the suffix
+        results = pickle.load(handle)
+    curve = results["PointReach-v0"][f"NPG-{folder}"]
+    assert list(curve["timesteps"]) == [400, 800] and len(curve["last_evals"]) == 2
 
 
 def test_a_second_run_into_the_same_directory_is_refused_unless_overwrite(tmp_path, capsys):
