@@ -47,6 +47,9 @@ class Evaluation:
     """Colliding steps per episode."""
     final_distance: float
     """Mean distance to the goal at the end of the episode."""
+    joint_limit_violation_rate: float | None = None
+    """Fraction of episodes in which a joint left its limits (envs that report
+    ``info["joint_limit_violation"]``, as the Panda's simulator does; None for the others)."""
     trajectories: list[Trajectory] = field(default_factory=list, repr=False)
     episode_returns: list[float] = field(default_factory=list, repr=False)
     episode_lengths: list[int] = field(default_factory=list, repr=False)
@@ -150,7 +153,7 @@ def evaluate_episodes_on(
     import gymnasium as gym
 
     _check_episodes(episodes)
-    returns, lengths, collided, successes, distances, trajectories = [], [], [], [], [], []
+    returns, lengths, collided, violated, successes, distances, trajectories = [], [], [], [], [], [], []
     collision_steps = 0
     for first in range(0, episodes, chunk):
         envs = [gym.make(env_id, **arguments) for _ in range(min(chunk, episodes - first))]
@@ -164,6 +167,7 @@ def evaluate_episodes_on(
             chunk_returns = np.zeros(len(envs))
             chunk_lengths = np.zeros(len(envs), dtype=int)
             chunk_collided = np.zeros(len(envs), dtype=bool)
+            chunk_violated = np.zeros(len(envs), dtype=bool)
             last_infos: list[dict[str, Any]] = [{} for _ in envs]
             while running.any():
                 actions, _ = model.predict(observations, deterministic=deterministic)
@@ -173,6 +177,7 @@ def evaluate_episodes_on(
                     chunk_returns[i] += reward
                     chunk_lengths[i] += 1
                     chunk_collided[i] |= info["collision"]
+                    chunk_violated[i] |= bool(info.get("joint_limit_violation", False))
                     collision_steps += int(info["collision"])
                     last_infos[i] = info
                     if paths[i] is not None:
@@ -191,6 +196,8 @@ def evaluate_episodes_on(
             returns.extend(chunk_returns.tolist())
             lengths.extend(chunk_lengths.tolist())
             collided.extend(chunk_collided)
+            violated.extend(chunk_violated)
+            reports_limits = "joint_limit_violation" in last_infos[0]
         finally:
             for env in envs:
                 env.close()
@@ -203,6 +210,7 @@ def evaluate_episodes_on(
         collision_rate=float(np.mean(collided)),
         collision_steps=collision_steps / episodes,
         final_distance=float(np.mean(distances)),
+        joint_limit_violation_rate=float(np.mean(violated)) if reports_limits else None,
         trajectories=trajectories,
         episode_returns=returns,
         episode_lengths=lengths,

@@ -6,6 +6,7 @@
 ``--first-init`` + 1, ...) for ``--episodes`` episodes each (env seeds 10000, 10001, ...) and
 prints the episodes with a collision (PyBullet contacts: arm vs obstacles or floor), with a
 joint-limit violation, and that reached the goal, with the hand-specified attractor as reference.
+The episodes of an initialisation run together (one batched policy call per step).
 """
 
 from __future__ import annotations
@@ -19,31 +20,25 @@ import torch
 
 
 def run(env_id: str, graph: str, inits: range, episodes: int) -> dict:
+    """Deterministic episodes of the policy of each initialisation, ``episodes`` at a time (one
+    batched policy call per step), counted as ``evaluate_episodes_on`` counts them."""
+    from sb3_rmp2.evaluation import evaluate_episodes_on
     from sb3_rmp2.policies import RMP2Policy
 
     env = gym.make(env_id)
+    spaces = env.observation_space, env.action_space
+    env.close()
     counts = dict(episodes=0, collided=0, limit_violations=0, reached=0, final_distance=[])
     for init in inits:
         torch.manual_seed(init)
-        policy = RMP2Policy(env.observation_space, env.action_space, lambda _: 0.0, graph=graph)
+        policy = RMP2Policy(*spaces, lambda _: 0.0, graph=graph)
         policy.set_training_mode(False)
-        for episode in range(episodes):
-            observation, _ = env.reset(seed=10_000 + episode)
-            collided = violated = False
-            info = {}
-            for _ in range(env.spec.max_episode_steps):
-                action, _ = policy.predict(observation, deterministic=True)
-                observation, _, terminated, truncated, info = env.step(action)
-                collided |= info["collision"]
-                violated |= info["joint_limit_violation"]
-                if terminated or truncated:
-                    break
-            counts["episodes"] += 1
-            counts["collided"] += collided
-            counts["limit_violations"] += violated
-            counts["reached"] += info["is_success"]
-            counts["final_distance"].append(info["distance_to_goal"])
-    env.close()
+        result = evaluate_episodes_on(env_id, policy, episodes=episodes, seed=10_000, keep_trajectories=0, chunk=episodes)
+        counts["episodes"] += episodes
+        counts["collided"] += round(result.collision_rate * episodes)
+        counts["limit_violations"] += round(result.joint_limit_violation_rate * episodes)
+        counts["reached"] += round(result.success_rate * episodes)
+        counts["final_distance"].append(result.final_distance)
     return counts
 
 
@@ -56,7 +51,8 @@ def main(argv: list[str] | None = None) -> dict:
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     rows = {}
-    print("| policy | episodes | collided | joint-limit violations | reached the goal | median final distance (m) | s |")
+    columns = "episodes | collided | joint-limit violations | reached the goal | final distance (m, median of inits) | s"
+    print(f"| policy | {columns} |")
     print("|---|---|---|---|---|---|---|")
     learned_inits = range(args.first_init, args.first_init + args.inits)
     for label, graph, inits in (
@@ -68,7 +64,8 @@ def main(argv: list[str] | None = None) -> dict:
         rows[label] = counts
         print(
             f"| {label} | {counts['episodes']} | {counts['collided']} | {counts['limit_violations']} | {counts['reached']} | "
-            f"{np.median(counts['final_distance']):.3f} | {time.perf_counter() - start:.0f} |"
+            f"{np.median(counts['final_distance']):.3f} | {time.perf_counter() - start:.0f} |",
+            flush=True,
         )
     return rows
 
