@@ -120,3 +120,11 @@ def test_train_py_trains_and_evaluates_the_panda_in_and_out_of_distribution(tmp_
     evaluation = json.loads((run / "evaluation.json").read_text())
     assert set(evaluation) == {"train", "ood"} and evaluation["ood"]["episodes"] == 2
     assert (run / "trajectories.png").exists() and (run / "learning_curve.png").exists()
+
+
+def test_the_vec_env_benchmark_runs(capsys):
+    from sb3_rmp2.bench import panda_vec_env
+
+    rows = panda_vec_env.main(["--envs", "2", "--steps", "2"])
+    assert len(rows) == 2 and all(seconds > 0 for seconds in rows.values())
+    assert "| DummyVecEnv of PandaReachEnv |" in capsys.readouterr().out
