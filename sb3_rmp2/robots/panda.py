@@ -29,7 +29,15 @@ from sb3_rmp2.robots.reaching import ReachingGraph
 from sb3_rmp2.robots.registry import Robot, register_robot
 from sb3_rmp2.robots.urdf import URDFTree, read_urdf
 
-__all__ = ["PANDA_ARM_JOINTS", "PANDA_GRAPHS", "PANDA_SPHERES", "PandaGraph", "panda_urdf", "panda_urdf_path"]
+__all__ = [
+    "PANDA_ARM_JOINTS",
+    "PANDA_GRAPHS",
+    "PANDA_SPHERES",
+    "PANDA_TUNED_ATTRACTOR",
+    "PandaGraph",
+    "panda_urdf",
+    "panda_urdf_path",
+]
 
 # The joint names and finger opening are the env's (one source for the simulator and the graph).
 PANDA_ARM_JOINTS = ARM_JOINTS
@@ -41,13 +49,21 @@ PANDA_SPHERES = {f"panda_link{i}": 3 for i in range(8)} | {"panda_hand": 3, "pan
 FLOOR_FREE_LINKS = ("panda_link0", "panda_link1")
 """Links whose spheres may touch the floor: the base stands on it."""
 
+PANDA_TUNED_ATTRACTOR = dict(gain=5.0, alpha=20.0, eta=10.0, w_u=100.0, w_l=100.0)
+"""RMPflow's attractor at the Panda's end effector, tuned on validation tasks (env seeds 50,000 and
+60,000; docs/results.md) as the planar arm's: a constant metric of 100, so the goal outweighs the
+joint damping and velocity cap, stiffness ``gain * alpha = 100``, damping ``eta = 10``, and a pull
+that saturates at 5 m/s², so the end effector cruises at ``gain / eta = 0.5`` m/s. On 100
+validation tasks in and 100 out of distribution: 99 % / 98 % success, no collision (the default
+gains: 59 % / 29 %, 1 collision); gain 10 (1 m/s) collided once."""
+
 PANDA_GRAPHS: dict[str, dict] = {
     "paper": {},
-    "residual": dict(goal_rmp="residual"),
-    "attractor": dict(goal_rmp="attractor"),
+    "residual": dict(goal_rmp="residual", goal_rmp_kwargs=dict(prior_kwargs=PANDA_TUNED_ATTRACTOR)),
+    "attractor": dict(goal_rmp="attractor", goal_rmp_kwargs=PANDA_TUNED_ATTRACTOR),
 }
-"""``PandaGraph`` arguments by name: the learned goal RMP, a learned residual on RMPflow's
-attractor, or that attractor alone. The attractor keeps its default gains: not tuned for the Panda."""
+"""``PandaGraph`` arguments by name: the learned goal RMP from scratch, a learned residual on the
+tuned attractor (train.py's default), or that attractor alone (no learning)."""
 
 
 def panda_urdf_path() -> str:
