@@ -53,13 +53,25 @@ def monitor_rows(directory: Path) -> dict[str, int]:
 class CollisionStatsCallback(BaseCallback):
     """Logs how safe exploration is: per rollout, ``rollout/collision_episode_rate`` (finished
     episodes with at least one collision) and ``rollout/collision_steps`` (colliding steps per
-    env step), from the envs' ``info["collision"]``. Also keeps running totals."""
+    env step), from the envs' ``info["collision"]``. Also keeps running totals.
 
-    def __init__(self) -> None:
+    :param totals: the totals to continue from (:meth:`totals` of the run a resume continues).
+    """
+
+    def __init__(self, totals: dict[str, int] | None = None) -> None:
         super().__init__()
-        self.total_collision_steps = 0
-        self.total_collided_episodes = 0
-        self.total_episodes = 0
+        totals = totals or {}
+        self.total_collision_steps = int(totals.get("collision_steps", 0))
+        self.total_collided_episodes = int(totals.get("collided_episodes", 0))
+        self.total_episodes = int(totals.get("episodes", 0))
+
+    def totals(self) -> dict[str, int]:
+        """The running totals, as ``totals`` takes them."""
+        return dict(
+            collision_steps=self.total_collision_steps,
+            collided_episodes=self.total_collided_episodes,
+            episodes=self.total_episodes,
+        )
 
     def _on_training_start(self) -> None:
         self._collided = np.zeros(self.training_env.num_envs, dtype=bool)
@@ -90,14 +102,19 @@ class CollisionStatsCallback(BaseCallback):
 
 class AtomicCheckpointCallback(BaseCallback):
     """Saves ``checkpoint.zip`` (atomically) every ``every`` iterations, with ``checkpoint.json``
-    holding the timestep count, so ``--resume`` can continue from it."""
+    holding the timestep count, so ``--resume`` can continue from it.
 
-    def __init__(self, directory: Path, every: int = 10) -> None:
+    :param training_totals: returns the run's statistics to keep with the checkpoint (the
+        collision totals of :class:`CollisionStatsCallback`), so a resumed run continues them.
+    """
+
+    def __init__(self, directory: Path, every: int = 10, training_totals=None) -> None:
         super().__init__()
         if every < 1:
             raise ValueError(f"every must be >= 1, got {every}")
         self.directory = Path(directory)
         self.every = every
+        self.training_totals = training_totals
         self._iterations = 0
 
     def _on_rollout_start(self) -> None:
@@ -115,6 +132,8 @@ class AtomicCheckpointCallback(BaseCallback):
         path = self.directory / "checkpoint.zip"
         atomic_save(self.model, path)
         state = {"num_timesteps": self.model.num_timesteps, "monitor_rows": monitor_rows(self.directory)}
+        if self.training_totals is not None:
+            state["training_totals"] = self.training_totals()
         atomic_write_json(state, self.directory / "checkpoint.json")
         return path
 

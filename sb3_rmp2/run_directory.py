@@ -71,9 +71,10 @@ def load_checkpoint(algorithm: type, checkpoint: Path, env, device: str):
 
 
 def load_checkpoint_state(checkpoint: Path) -> dict[str, Any]:
-    """What a resume must cut the logs back to: the checkpoint's ``num_timesteps`` (read from the
-    zip itself) and the episodes each monitor file had logged (from ``checkpoint.json``; None if
-    that file belongs to another checkpoint, as after a crash between writing the two)."""
+    """What a resume continues from: the checkpoint's ``num_timesteps`` (read from the zip itself),
+    the episodes each monitor file had logged and the training collision totals (from
+    ``checkpoint.json``; None if that file belongs to another checkpoint, as after a crash between
+    writing the two)."""
     try:
         with zipfile.ZipFile(checkpoint) as archive:
             timesteps = int(json.loads(archive.read("data"))["num_timesteps"])
@@ -83,8 +84,12 @@ def load_checkpoint_state(checkpoint: Path) -> dict[str, Any]:
         ) from error
     state_path = checkpoint.with_suffix(".json")
     state = json.loads(state_path.read_text()) if state_path.exists() else {}
-    rows = state.get("monitor_rows") if state.get("num_timesteps") == timesteps else None
-    return {"num_timesteps": timesteps, "monitor_rows": rows}
+    matches = state.get("num_timesteps") == timesteps
+    return {
+        "num_timesteps": timesteps,
+        "monitor_rows": state.get("monitor_rows") if matches else None,
+        "training_totals": state.get("training_totals") if matches else None,
+    }
 
 
 def _rewrite(path: Path, text: str) -> None:

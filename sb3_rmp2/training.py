@@ -335,9 +335,10 @@ def train_run(config: TrainConfig, seed: int) -> dict[str, Any]:
         torch.set_num_threads(1)
     directory = run_directory(config.out, config.name, seed)
     checkpoint = prepare_run_directory(directory, config.resume, config.overwrite)
+    resumed_state = load_checkpoint_state(checkpoint) if checkpoint is not None else {}
     if checkpoint is not None:
         # Before the env opens new monitor files: drop what was logged after the checkpoint.
-        keep_logged_iterations_up_to(directory, load_checkpoint_state(checkpoint))
+        keep_logged_iterations_up_to(directory, resumed_state)
     env = make_env(config, seed, monitor_directory=directory)
     if checkpoint is not None:
         model = load_checkpoint(algorithm_class(config.algorithm), checkpoint, env, config.device)
@@ -346,8 +347,8 @@ def train_run(config: TrainConfig, seed: int) -> dict[str, Any]:
         model = make_model(config, seed, env, directory)
     atomic_write_json(dataclasses.asdict(config) | {"seed": seed}, directory / "config.json")
     link_for_rl_zoo(config, seed, directory)
-    collisions = CollisionStatsCallback()
-    checkpoints = AtomicCheckpointCallback(directory, every=config.checkpoint_every)
+    collisions = CollisionStatsCallback(resumed_state.get("training_totals"))
+    checkpoints = AtomicCheckpointCallback(directory, every=config.checkpoint_every, training_totals=collisions.totals)
     callbacks = [collisions, checkpoints]
     suite = evaluation_suite(config.env, config.env_kwargs)
     if suite and config.eval_every > 0:

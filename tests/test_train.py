@@ -101,6 +101,9 @@ def test_a_killed_run_resumes_with_each_iteration_logged_once(tmp_path, monkeypa
     assert sorted(path.name for path in directory.glob("*monitor.csv")) == ["monitor.csv", "resumed1-monitor.csv"]
     with np.load(directory / "evaluations.npz") as history:
         assert list(history["timesteps"]) == [800, 1600] and history["results"].shape == (2, 4)
+    # and the training statistics count every episode of the run once, the resumed ones included
+    summary = json.loads((directory / "summary.json").read_text())
+    assert summary["training_episodes"] == 4 * 4
 
 
 def test_runs_write_what_rl_zoo_plots_read(tmp_path):
