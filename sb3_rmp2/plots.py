@@ -107,7 +107,7 @@ def _draw_curves(axis, runs, metric: str, paper_values, best_so_far: bool = Fals
 
     handles = []
     for index, (label, tables) in enumerate(runs.items()):
-        color = COLORS[index % len(COLORS)]
+        color = COLORS[index] if len(runs) <= len(COLORS) else _pyplot().get_cmap("tab20")(index % 20)  # a grid: 13+
         curves = [table[metric] for table in tables if metric in table]
         if not curves:
             continue
