@@ -42,6 +42,16 @@ def test_zoo_trains_npg_with_the_shipped_file_then_enjoys_it(tmp_path, monkeypat
     zoo(monkeypatch, "enjoy", "--algo", "npg", "--env", ENV_ID, "-f", str(tmp_path), "--no-render", "-n", "100")
 
 
+def test_zoo_trains_the_arm_without_naming_its_graph(tmp_path, monkeypatch):
+    """RMP2Policy finds the arm's graph from the env (no ``graph_class`` in the yml, which the zoo could not evaluate)."""
+    from stable_baselines3 import PPO
+
+    zoo(monkeypatch, "train", "--algo", "ppo", "--env", "sb3_rmp2/PlanarArmReach-v0", "-f", str(tmp_path), "-n", "200",
+        "--hyperparams", "n_envs:2", "batch_size:100", "--eval-freq", "-1")  # fmt: skip
+    model = PPO.load(tmp_path / "ppo" / "sb3_rmp2-PlanarArmReach-v0_1" / "sb3_rmp2-PlanarArmReach-v0.zip")
+    assert type(model.policy.graph).__name__ == "PlanarArmGraph"
+
+
 def test_a_two_trial_optimisation_of_ppo_with_rmp2_policy_completes_in_a_shared_journal(tmp_path, monkeypatch):
     pytest.importorskip("pandas")  # the zoo writes its report with it
     storage = tmp_path / "study.log"
