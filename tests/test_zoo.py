@@ -140,3 +140,9 @@ def test_the_conf_file_defaults_to_the_shipped_one_unless_given():
 def test_usage_without_a_command():
     with pytest.raises(SystemExit, match=r"python -m sb3_rmp2\.zoo"):
         main([])
+
+
+def test_without_rl_zoo_the_error_names_the_extra(monkeypatch):
+    monkeypatch.setitem(sys.modules, "rl_zoo3", None)
+    with pytest.raises(ImportError, match=r"pip install 'sb3_rmp2\[zoo\]'"):
+        register_with_zoo()
