@@ -131,6 +131,42 @@ def evaluate_on(
     return evaluate(model, env, seed, keep_trajectories, deterministic, env_id if label is None else label)
 
 
+@dataclass
+class _Episode:
+    """One episode of :func:`evaluate_episodes_on`, as it runs."""
+
+    env: Any
+    path: list[np.ndarray] | None
+    total_return: float = 0.0
+    length: int = 0
+    collision_steps: int = 0
+    violated: bool = False
+    running: bool = True
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def trajectory(self) -> Trajectory:
+        """The kept path (top view) and the task (the env keeps it after ``close``)."""
+        env = self.env.unwrapped
+        return Trajectory(np.array(self.path), env.goal[:2].copy(), env.centers[:, :2].copy(), env.radii.copy())
+
+
+def _run_together(episodes: list[_Episode], observations: np.ndarray, model, deterministic: bool) -> None:
+    """Step the episodes' envs with one batched policy call per step until each has ended."""
+    while any(episode.running for episode in episodes):
+        actions, _ = model.predict(observations, deterministic=deterministic)
+        for i, episode in enumerate(episodes):
+            if not episode.running:
+                continue
+            observations[i], reward, terminated, truncated, episode.info = episode.env.step(actions[i])
+            episode.total_return += reward
+            episode.length += 1
+            episode.collision_steps += int(episode.info["collision"])
+            episode.violated |= bool(episode.info.get("joint_limit_violation", False))
+            if episode.path is not None:
+                episode.path.append(episode.env.unwrapped.end_effector_position()[:2])
+            episode.running = not (terminated or truncated)
+
+
 def evaluate_episodes_on(
     env_id: str,
     model,
@@ -147,73 +183,42 @@ def evaluate_episodes_on(
     ``seed``, ``seed + 1``, ...; ``chunk`` of them step together so the policy runs batched, and an
     episode's env stops at its end (a collision terminates).
 
-    The env reports ``info["collision"]``, ``info["is_success"]`` and ``info["distance_to_goal"]``;
-    kept trajectories are the top view (x, y) of ``env.unwrapped.end_effector_position()``.
+    The env reports ``info["collision"]``, ``info["is_success"]`` and ``info["distance_to_goal"]``
+    (and ``info["joint_limit_violation"]`` if it counts them); kept trajectories are the top view
+    (x, y) of ``env.unwrapped.end_effector_position()``.
     """
     import gymnasium as gym
 
     _check_episodes(episodes)
-    returns, lengths, collided, violated, successes, distances, trajectories = [], [], [], [], [], [], []
-    collision_steps = 0
+    finished: list[_Episode] = []
     for first in range(0, episodes, chunk):
         envs = [gym.make(env_id, **arguments) for _ in range(min(chunk, episodes - first))]
         try:
             observations = np.stack([env.reset(seed=seed + first + i)[0] for i, env in enumerate(envs)])
-            kept = [first + i < keep_trajectories for i in range(len(envs))]
-            paths = [
-                [env.unwrapped.end_effector_position()[:2]] if keep else None for env, keep in zip(envs, kept, strict=True)
+            batch = [
+                _Episode(env, [env.unwrapped.end_effector_position()[:2]] if first + i < keep_trajectories else None)
+                for i, env in enumerate(envs)
             ]
-            running = np.ones(len(envs), dtype=bool)
-            chunk_returns = np.zeros(len(envs))
-            chunk_lengths = np.zeros(len(envs), dtype=int)
-            chunk_collided = np.zeros(len(envs), dtype=bool)
-            chunk_violated = np.zeros(len(envs), dtype=bool)
-            last_infos: list[dict[str, Any]] = [{} for _ in envs]
-            while running.any():
-                actions, _ = model.predict(observations, deterministic=deterministic)
-                for i in np.flatnonzero(running):
-                    observation, reward, terminated, truncated, info = envs[i].step(actions[i])
-                    observations[i] = observation
-                    chunk_returns[i] += reward
-                    chunk_lengths[i] += 1
-                    chunk_collided[i] |= info["collision"]
-                    chunk_violated[i] |= bool(info.get("joint_limit_violation", False))
-                    collision_steps += int(info["collision"])
-                    last_infos[i] = info
-                    if paths[i] is not None:
-                        paths[i].append(envs[i].unwrapped.end_effector_position()[:2])
-                    running[i] = not (terminated or truncated)
-            for env, path, info in zip(envs, paths, last_infos, strict=True):
-                if path is not None:
-                    unwrapped = env.unwrapped
-                    trajectories.append(
-                        Trajectory(
-                            np.array(path), unwrapped.goal[:2].copy(), unwrapped.centers[:, :2].copy(), unwrapped.radii.copy()
-                        )
-                    )
-                successes.append(bool(info["is_success"]))
-                distances.append(float(info["distance_to_goal"]))
-            returns.extend(chunk_returns.tolist())
-            lengths.extend(chunk_lengths.tolist())
-            collided.extend(chunk_collided)
-            violated.extend(chunk_violated)
-            reports_limits = "joint_limit_violation" in last_infos[0]
+            _run_together(batch, observations, model, deterministic)
+            finished.extend(batch)
         finally:
             for env in envs:
                 env.close()
+    returns = [episode.total_return for episode in finished]
+    reports_limits = "joint_limit_violation" in finished[0].info
     return Evaluation(
         variant=env_id if label is None else label,
         episodes=episodes,
         mean_return=float(np.mean(returns)),
         median_return=float(np.median(returns)),
-        success_rate=float(np.mean(successes)),
-        collision_rate=float(np.mean(collided)),
-        collision_steps=collision_steps / episodes,
-        final_distance=float(np.mean(distances)),
-        joint_limit_violation_rate=float(np.mean(violated)) if reports_limits else None,
-        trajectories=trajectories,
-        episode_returns=returns,
-        episode_lengths=lengths,
+        success_rate=float(np.mean([episode.info["is_success"] for episode in finished])),
+        collision_rate=float(np.mean([episode.collision_steps > 0 for episode in finished])),
+        collision_steps=sum(episode.collision_steps for episode in finished) / episodes,
+        final_distance=float(np.mean([episode.info["distance_to_goal"] for episode in finished])),
+        joint_limit_violation_rate=float(np.mean([e.violated for e in finished])) if reports_limits else None,
+        trajectories=[episode.trajectory() for episode in finished if episode.path is not None],
+        episode_returns=[float(r) for r in returns],
+        episode_lengths=[episode.length for episode in finished],
     )
 
 
