@@ -110,7 +110,11 @@ PANDA_ENV_IDS = {
 
 
 EPISODE_EVALUATION_TASKS: dict[str, dict[str, tuple[str, dict[str, Any]]]] = {
-    env_id: {"train": ("sb3_rmp2/PandaReach-v0", {}), "ood": ("sb3_rmp2/PandaReachOOD-v0", {})} for env_id in PANDA_ENV_IDS
+    env_id: {
+        "train": ("sb3_rmp2/PandaReach-v0", {"count_self_collisions": True}),
+        "ood": ("sb3_rmp2/PandaReachOOD-v0", {"count_self_collisions": True}),
+    }
+    for env_id in PANDA_ENV_IDS
 }
 """Envs without a native vec env, and how a policy trained on one is evaluated: label -> (env id,
 arguments), episode by episode through Gymnasium (``sb3_rmp2.evaluation.evaluate_episodes_on``)."""

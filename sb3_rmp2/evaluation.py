@@ -50,6 +50,9 @@ class Evaluation:
     joint_limit_violation_rate: float | None = None
     """Fraction of episodes in which a joint left its limits (envs that report
     ``info["joint_limit_violation"]``, as the Panda's simulator does; None for the others)."""
+    self_collision_rate: float | None = None
+    """Fraction of episodes with two unjoined links of the arm in contact (envs that report
+    ``info["self_collision"]``; None for the others)."""
     trajectories: list[Trajectory] = field(default_factory=list, repr=False)
     episode_returns: list[float] = field(default_factory=list, repr=False)
     episode_lengths: list[int] = field(default_factory=list, repr=False)
@@ -141,6 +144,7 @@ class _Episode:
     length: int = 0
     collision_steps: int = 0
     violated: bool = False
+    self_collided: bool = False
     running: bool = True
     info: dict[str, Any] = field(default_factory=dict)
 
@@ -162,6 +166,7 @@ def _run_together(episodes: list[_Episode], observations: np.ndarray, model, det
             episode.length += 1
             episode.collision_steps += int(episode.info["collision"])
             episode.violated |= bool(episode.info.get("joint_limit_violation", False))
+            episode.self_collided |= bool(episode.info.get("self_collision", False))
             if episode.path is not None:
                 episode.path.append(episode.env.unwrapped.end_effector_position()[:2])
             episode.running = not (terminated or truncated)
@@ -184,7 +189,7 @@ def evaluate_episodes_on(
     episode's env stops at its end (a collision terminates).
 
     The env reports ``info["collision"]``, ``info["is_success"]`` and ``info["distance_to_goal"]``
-    (and ``info["joint_limit_violation"]`` if it counts them); kept trajectories are the top view
+    (and ``info["joint_limit_violation"]``, ``info["self_collision"]`` if it counts them); kept trajectories are the top view
     (x, y) of ``env.unwrapped.end_effector_position()``.
     """
     import gymnasium as gym
@@ -206,6 +211,7 @@ def evaluate_episodes_on(
                 env.close()
     returns = [episode.total_return for episode in finished]
     reports_limits = "joint_limit_violation" in finished[0].info
+    reports_self_collisions = "self_collision" in finished[0].info
     return Evaluation(
         variant=env_id if label is None else label,
         episodes=episodes,
@@ -216,6 +222,7 @@ def evaluate_episodes_on(
         collision_steps=sum(episode.collision_steps for episode in finished) / episodes,
         final_distance=float(np.mean([episode.info["distance_to_goal"] for episode in finished])),
         joint_limit_violation_rate=float(np.mean([e.violated for e in finished])) if reports_limits else None,
+        self_collision_rate=float(np.mean([e.self_collided for e in finished])) if reports_self_collisions else None,
         trajectories=[episode.trajectory() for episode in finished if episode.path is not None],
         episode_returns=[float(r) for r in returns],
         episode_lengths=[episode.length for episode in finished],

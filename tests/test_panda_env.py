@@ -128,3 +128,21 @@ def test_the_vec_env_benchmark_runs(capsys):
     rows = panda_vec_env.main(["--envs", "2", "--steps", "2"])
     assert len(rows) == 2 and all(seconds > 0 for seconds in rows.values())
     assert "| DummyVecEnv of PandaReachEnv |" in capsys.readouterr().out
+
+
+def test_self_collisions_are_counted_between_links_no_joint_connects():
+    env = gym.make(ENV_ID, count_self_collisions=True).unwrapped
+    env.reset(seed=0)
+    links = {env._p.getJointInfo(env.robot, j)[12].decode(): j for j in range(env._p.getNumJoints(env.robot))}
+    hand, link5, link6, link7 = (links[name] for name in ("panda_hand", "panda_link5", "panda_link6", "panda_link7"))
+    assert (link5, hand) in env.self_collision_pairs
+    assert (link5, link6) not in env.self_collision_pairs and (link6, link7) not in env.self_collision_pairs
+    assert (link7, hand) not in env.self_collision_pairs  # joined through the fixed link 8
+    env._set_configuration((env.lower + env.upper) / 2)
+    assert not env._in_self_contact()  # mid-range: only joined links touch
+    # One of the 2 of 500 random configurations with a self-contact: the hand 1.3 mm into link 5.
+    env._set_configuration(np.array([-0.802, 0.506, 0.21, -2.467, -0.539, 0.715, -0.68]))
+    assert env._in_self_contact()
+    _, _, _, _, info = env.step(np.zeros(7, dtype=np.float32))
+    assert info["self_collision"] and not info["collision"]  # reported, not a collision
+    env.close()

@@ -5,7 +5,8 @@
 ``--inits`` random initialisations of the learned goal RMP (seeds ``--first-init``,
 ``--first-init`` + 1, ...) for ``--episodes`` episodes each (env seeds 10000, 10001, ...) and
 prints the episodes with a collision (PyBullet contacts: arm vs obstacles or floor), with a
-joint-limit violation, and that reached the goal, with the hand-specified attractor as reference.
+joint-limit violation, with a self-collision (two links no joint connects in contact, checked
+once a step), and that reached the goal, with the hand-specified attractor as reference.
 The episodes of an initialisation run together (one batched policy call per step).
 """
 
@@ -28,15 +29,18 @@ def run(env_id: str, graph: str, inits: range, episodes: int) -> dict:
     env = gym.make(env_id)
     spaces = env.observation_space, env.action_space
     env.close()
-    counts = dict(episodes=0, collided=0, limit_violations=0, reached=0, final_distance=[])
+    counts = dict(episodes=0, collided=0, limit_violations=0, self_collisions=0, reached=0, final_distance=[])
     for init in inits:
         torch.manual_seed(init)
         policy = RMP2Policy(*spaces, lambda _: 0.0, graph=graph)
         policy.set_training_mode(False)
-        result = evaluate_episodes_on(env_id, policy, episodes=episodes, seed=10_000, keep_trajectories=0, chunk=episodes)
+        result = evaluate_episodes_on(
+            env_id, policy, episodes=episodes, seed=10_000, chunk=episodes, count_self_collisions=True
+        )
         counts["episodes"] += episodes
         counts["collided"] += round(result.collision_rate * episodes)
         counts["limit_violations"] += round(result.joint_limit_violation_rate * episodes)
+        counts["self_collisions"] += round(result.self_collision_rate * episodes)
         counts["reached"] += round(result.success_rate * episodes)
         counts["final_distance"].append(result.final_distance)
     return counts
@@ -51,9 +55,9 @@ def main(argv: list[str] | None = None) -> dict:
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     rows = {}
-    columns = "episodes | collided | joint-limit violations | reached the goal | final distance (m, median of inits) | s"
+    columns = "episodes | collided | joint-limit violations | self-collisions | reached | final distance (m, median of inits) | s"
     print(f"| policy | {columns} |")
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|")
     learned_inits = range(args.first_init, args.first_init + args.inits)
     for label, graph, inits in (
         ("RMP² random learned goal RMP", "paper", learned_inits),
@@ -63,7 +67,8 @@ def main(argv: list[str] | None = None) -> dict:
         counts = run(args.env, graph, inits, args.episodes)
         rows[label] = counts
         print(
-            f"| {label} | {counts['episodes']} | {counts['collided']} | {counts['limit_violations']} | {counts['reached']} | "
+            f"| {label} | {counts['episodes']} | {counts['collided']} | {counts['limit_violations']} |"
+            f" {counts['self_collisions']} | {counts['reached']} | "
             f"{np.median(counts['final_distance']):.3f} | {time.perf_counter() - start:.0f} |",
             flush=True,
         )
