@@ -7,7 +7,8 @@
 prints the episodes with a collision (PyBullet contacts: arm vs obstacles or floor), with a
 joint-limit violation, with a self-collision (two links no joint connects in contact, checked
 once a step), and that reached the goal, with the hand-specified attractor as reference.
-The episodes of an initialisation run together (one batched policy call per step).
+The episodes of an initialisation run together (one batched policy call per step); the final
+distance column is the median over initialisations of their mean.
 """
 
 from __future__ import annotations
@@ -55,7 +56,7 @@ def main(argv: list[str] | None = None) -> dict:
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     rows = {}
-    columns = "episodes | collided | joint-limit violations | self-collisions | reached | final distance (m, median of inits) | s"
+    columns = "episodes | collided | joint-limit violations | self-collisions | reached | final distance (m) | s"
     print(f"| policy | {columns} |")
     print("|---|---|---|---|---|---|---|---|")
     learned_inits = range(args.first_init, args.first_init + args.inits)
