@@ -9,6 +9,10 @@ Importing it registers the ids below (idempotently):
 | ``sb3_rmp2/PointReach-v0``    | train   | 100     |
 | ``sb3_rmp2/PointReachOOD-v0`` | ood     | 150     |
 | ``sb3_rmp2/PlanarArmReach-v0``| 3 links | 100     |
+| ``sb3_rmp2/PandaReach-v0``    | train   | 100     |
+| ``sb3_rmp2/PandaReachOOD-v0`` | ood     | 100     |
+
+The Panda's are made with PyBullet (the ``[panda]`` extra), imported only when one is made.
 """
 
 from __future__ import annotations
