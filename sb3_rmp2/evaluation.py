@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -65,6 +66,16 @@ class Evaluation:
         return data
 
 
+@contextlib.contextmanager
+def _evaluating(model):
+    """The model's RMP² graph (an RMP2Policy's ``action_net``) in :meth:`RMPGraph.evaluating`."""
+    from sb3_rmp2.rmp.graph import RMPGraph
+
+    graph = getattr(getattr(model, "policy", model), "action_net", None)
+    with graph.evaluating() if isinstance(graph, RMPGraph) else contextlib.nullcontext():
+        yield
+
+
 def evaluate(
     model, env: ReachingVecEnv, seed: int = 0, keep_trajectories: int = 0, deterministic: bool = True, variant: str = ""
 ) -> Evaluation:
@@ -89,7 +100,8 @@ def evaluate(
     returns = np.zeros(episodes)
     collision_steps = np.zeros(episodes)
     for _ in range(env.max_episode_steps):
-        actions, _ = model.predict(observations, deterministic=deterministic)
+        with _evaluating(model):
+            actions, _ = model.predict(observations, deterministic=deterministic)
         observations, rewards, dones, infos = env.step(actions)
         returns += rewards
         collision_steps += [info["collision"] for info in infos]
@@ -157,7 +169,8 @@ class _Episode:
 def _run_together(episodes: list[_Episode], observations: np.ndarray, model, deterministic: bool) -> None:
     """Step the episodes' envs with one batched policy call per step until each has ended."""
     while any(episode.running for episode in episodes):
-        actions, _ = model.predict(observations, deterministic=deterministic)
+        with _evaluating(model):
+            actions, _ = model.predict(observations, deterministic=deterministic)
         for i, episode in enumerate(episodes):
             if not episode.running:
                 continue

@@ -60,6 +60,34 @@ def test_auto_compiles_once_the_eager_solves_took_compile_after_seconds(compile_
     assert graph.eager_solve_seconds == spent  # compiled calls are not counted
 
 
+def test_evaluations_solve_eagerly_and_leave_the_compile_decision_alone(compile_calls):
+    from sb3_rmp2.evaluation import evaluate_point_reach
+
+    graph = PointReachGraph(compile_after_seconds=0.05)
+    obs = observations(4)
+    while not graph.uses_compiled_solve():
+        graph(obs)
+    spent = graph.eager_solve_seconds
+    with graph.evaluating():
+        graph(observations(3))  # a new batch size: eager, not compiled, not counted
+        assert not graph.uses_compiled_solve()
+    assert compile_calls == [] and graph.eager_solve_seconds == spent and graph.uses_compiled_solve()
+    # evaluate_* put an RMP2Policy's graph in that mode
+    from stable_baselines3 import PPO
+
+    from sb3_rmp2.vec_env import PointReachVecEnv
+
+    model = PPO(
+        "RMP2Policy",
+        PointReachVecEnv(2),
+        n_steps=8,
+        batch_size=8,
+        policy_kwargs=dict(graph_kwargs=dict(compile_after_seconds=0.0)),
+    )
+    evaluate_point_reach(model, episodes=2)
+    assert model.policy.action_net.eager_solve_seconds == 0.0 and compile_calls == []
+
+
 def test_auto_stays_eager_below_the_threshold_and_without_a_compiler(compile_calls, monkeypatch):
     graph = PointReachGraph(compile_after_seconds=3600.0)
     for _ in range(3):

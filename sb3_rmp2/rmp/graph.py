@@ -9,6 +9,7 @@ float64 by default), scales and saturates the action, and optionally compiles th
 from __future__ import annotations
 
 import abc
+import contextlib
 import functools
 import time
 import warnings
@@ -145,6 +146,24 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
         if self.compile_solve is not None:
             return self.compile_solve
         return self.eager_solve_seconds >= self.compile_after_seconds and compiler_available()
+
+    @contextlib.contextmanager
+    def evaluating(self):
+        """Inside, with ``backend="auto"``: solve eagerly and leave the compile decision as it was.
+        Evaluations run other batch sizes than training, and with static shapes each would be a
+        compile of its own; nor are they the repeated solves compiling pays off on (without this,
+        a 30-iteration run's evaluations tipped it over the threshold and it compiled, in CI).
+        ``compile_solve=True`` or ``False`` are kept as asked."""
+        if self.compile_solve is not None:
+            yield self
+            return
+        seconds = self.eager_solve_seconds
+        self.compile_solve = False
+        try:
+            yield self
+        finally:
+            self.compile_solve = None
+            self.eager_solve_seconds = seconds
 
     def check_observation(self, observation: torch.Tensor) -> None:
         """Refuse observations the graph cannot read (a robot's graph checks its domain here,
