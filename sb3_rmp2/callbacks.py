@@ -16,6 +16,8 @@ __all__ = [
     "CollisionStatsCallback",
     "EvaluationHistoryCallback",
     "atomic_save",
+    "atomic_savez",
+    "atomic_write_bytes",
     "atomic_write_json",
     "monitor_rows",
 ]
@@ -29,11 +31,16 @@ def atomic_save(model, path: Path) -> None:
     os.replace(temporary, path)
 
 
-def atomic_write_json(data: dict[str, Any], path: Path) -> None:
+def atomic_write_bytes(data: bytes, path: Path) -> None:
+    """Write ``data`` to ``path`` through a temporary file and ``os.replace``."""
     path = Path(path)
     temporary = path.with_name(path.name + ".tmp")
-    temporary.write_text(json.dumps(data, indent=2, default=str))
+    temporary.write_bytes(data)
     os.replace(temporary, path)
+
+
+def atomic_write_json(data: dict[str, Any], path: Path) -> None:
+    atomic_write_bytes(json.dumps(data, indent=2, default=str).encode(), path)
 
 
 def atomic_savez(path: Path, **arrays: np.ndarray) -> None:

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from sb3_rmp2.callbacks import atomic_write_bytes
 from sb3_rmp2.training import MissingExtraError, TrainConfig
 
 __all__ = ["EXECUTORS", "RunOutcome", "RunTask", "RunsFailedError", "check_ray_installed", "run_tasks", "train_task"]
@@ -92,9 +93,7 @@ def write_run_files(directory: Path, files: dict[str, bytes]) -> None:
         if path.exists() and path.read_bytes() == contents:
             continue  # the run ran on this machine (or shares its disk)
         path.parent.mkdir(parents=True, exist_ok=True)
-        temporary = path.with_name(path.name + ".tmp")
-        temporary.write_bytes(contents)
-        os.replace(temporary, path)
+        atomic_write_bytes(contents, path)
 
 
 def run_tasks(

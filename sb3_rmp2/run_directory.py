@@ -13,6 +13,8 @@ from typing import Any
 
 import numpy as np
 
+from sb3_rmp2.callbacks import atomic_savez, atomic_write_bytes
+
 __all__ = [
     "RunDirectoryError",
     "check_run_directory",
@@ -92,12 +94,6 @@ def load_checkpoint_state(checkpoint: Path) -> dict[str, Any]:
     }
 
 
-def _rewrite(path: Path, text: str) -> None:
-    temporary = path.with_name(path.name + ".tmp")
-    temporary.write_text(text)
-    os.replace(temporary, path)
-
-
 def keep_logged_iterations_up_to(directory: Path, state: dict[str, Any]) -> None:
     """Before a resume from a checkpoint (``state``: :func:`load_checkpoint_state`), drop what was
     logged after it, which the resumed run logs again, and start new log segments:
@@ -140,7 +136,7 @@ def keep_logged_iterations_up_to(directory: Path, state: dict[str, Any]) -> None
             lengths = np.cumsum([int(row.split(",")[1]) for row in rows]) if rows else np.array([])
             recorded = int(np.searchsorted(lengths, per_file, side="right"))
         if recorded < len(rows):
-            _rewrite(path, "\n".join([header, columns, *rows[:recorded]]) + "\n")
+            atomic_write_bytes(("\n".join([header, columns, *rows[:recorded]]) + "\n").encode(), path)
     for path in current_monitors:
         path.rename(directory / f"resumed{resumes}-{path.name}")
 
@@ -150,6 +146,4 @@ def keep_logged_iterations_up_to(directory: Path, state: dict[str, Any]) -> None
             arrays = {key: saved[key] for key in saved.files}
         kept = arrays["timesteps"] <= timesteps
         if not kept.all():
-            temporary = history.with_name("evaluations.tmp.npz")
-            np.savez(temporary, **{key: value[kept] for key, value in arrays.items()})
-            os.replace(temporary, history)
+            atomic_savez(history, **{key: value[kept] for key, value in arrays.items()})
