@@ -99,16 +99,16 @@ def evaluate(
     ]
     returns = np.zeros(episodes)
     collision_steps = np.zeros(episodes)
-    for _ in range(env.max_episode_steps):
-        with _evaluating(model):
+    with _evaluating(model):
+        for _ in range(env.max_episode_steps):
             actions, _ = model.predict(observations, deterministic=deterministic)
-        observations, rewards, dones, infos = env.step(actions)
-        returns += rewards
-        collision_steps += [info["collision"] for info in infos]
-        if kept:
-            last = np.array([infos[i]["terminal_observation"] if dones[i] else observations[i] for i in range(kept)])
-            for path, position in zip(paths, env.robot_positions(last), strict=True):
-                path.append(position)
+            observations, rewards, dones, infos = env.step(actions)
+            returns += rewards
+            collision_steps += [info["collision"] for info in infos]
+            if kept:
+                last = np.array([infos[i]["terminal_observation"] if dones[i] else observations[i] for i in range(kept)])
+                for path, position in zip(paths, env.robot_positions(last), strict=True):
+                    path.append(position)
     return Evaluation(
         variant=variant,
         episodes=episodes,
@@ -168,21 +168,21 @@ class _Episode:
 
 def _run_together(episodes: list[_Episode], observations: np.ndarray, model, deterministic: bool) -> None:
     """Step the episodes' envs with one batched policy call per step until each has ended."""
-    while any(episode.running for episode in episodes):
-        with _evaluating(model):
+    with _evaluating(model):
+        while any(episode.running for episode in episodes):
             actions, _ = model.predict(observations, deterministic=deterministic)
-        for i, episode in enumerate(episodes):
-            if not episode.running:
-                continue
-            observations[i], reward, terminated, truncated, episode.info = episode.env.step(actions[i])
-            episode.total_return += reward
-            episode.length += 1
-            episode.collision_steps += int(episode.info["collision"])
-            episode.violated |= bool(episode.info.get("joint_limit_violation", False))
-            episode.self_collided |= bool(episode.info.get("self_collision", False))
-            if episode.path is not None:
-                episode.path.append(episode.env.unwrapped.end_effector_position()[:2])
-            episode.running = not (terminated or truncated)
+            for i, episode in enumerate(episodes):
+                if not episode.running:
+                    continue
+                observations[i], reward, terminated, truncated, episode.info = episode.env.step(actions[i])
+                episode.total_return += reward
+                episode.length += 1
+                episode.collision_steps += int(episode.info["collision"])
+                episode.violated |= bool(episode.info.get("joint_limit_violation", False))
+                episode.self_collided |= bool(episode.info.get("self_collision", False))
+                if episode.path is not None:
+                    episode.path.append(episode.env.unwrapped.end_effector_position()[:2])
+                episode.running = not (terminated or truncated)
 
 
 def evaluate_episodes_on(
