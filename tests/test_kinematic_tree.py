@@ -148,19 +148,24 @@ def panda_observations(count: int, seed: int = 0) -> torch.Tensor:
     return torch.as_tensor(np.concatenate([q, qd, goal, obstacles], axis=1))
 
 
-def test_every_backend_equals_direct_on_the_panda_graph(panda):
+@pytest.mark.parametrize("self_collision_pairs", ["one pair", "default"])
+def test_every_backend_equals_direct_on_the_panda_graph(panda, self_collision_pairs):
+    """Direct (one backward pass per leaf coordinate) against the fast backends; on the default
+    graph (126 self-collision distances, ~2 min for Direct here) reverse against forward."""
     from sb3_rmp2.robots.panda import PandaGraph
 
+    pairs = dict(self_collision_pairs=[("panda_link0", "panda_hand")]) if self_collision_pairs == "one pair" else {}
+    reference = "direct" if pairs else "reverse"
     torch.manual_seed(0)
-    graphs = {backend: PandaGraph(backend=backend, max_action=None) for backend in ("direct", "reverse", "forward")}
+    graphs = {backend: PandaGraph(backend=backend, max_action=None, **pairs) for backend in (reference, "reverse", "forward")}
     for graph in graphs.values():
-        graph.load_state_dict(graphs["direct"].state_dict())
+        graph.load_state_dict(graphs[reference].state_dict())
     observation = panda_observations(6)
     with torch.no_grad():
         actions = {backend: graph(observation) for backend, graph in graphs.items()}
-    assert torch.isfinite(actions["direct"]).all() and actions["direct"].shape == (6, 7)
+    assert torch.isfinite(actions[reference]).all() and actions[reference].shape == (6, 7)
     for backend in ("reverse", "forward"):
-        torch.testing.assert_close(actions[backend], actions["direct"], rtol=1e-9, atol=1e-9)
+        torch.testing.assert_close(actions[backend], actions[reference], rtol=1e-9, atol=1e-9)
 
 
 def test_rmp2_policy_finds_the_panda_graph_from_its_spec(panda):

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import functools
 import os
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import torch
@@ -32,8 +33,10 @@ from sb3_rmp2.robots.urdf import URDFTree, read_urdf
 __all__ = [
     "PANDA_ARM_JOINTS",
     "PANDA_GRAPHS",
+    "PANDA_SELF_COLLISION_PAIRS",
     "PANDA_SPHERES",
     "PANDA_TUNED_ATTRACTOR",
+    "PANDA_WRIST_CLEARANCE",
     "PandaGraph",
     "panda_urdf",
     "panda_urdf_path",
@@ -48,6 +51,21 @@ PANDA_SPHERES = {f"panda_link{i}": 3 for i in range(8)} | {"panda_hand": 3, "pan
 """Collision spheres per link (radii 3.7–12.8 cm, fitted to the collision meshes with a 5 mm margin)."""
 FLOOR_FREE_LINKS = ("panda_link0", "panda_link1")
 """Links whose spheres may touch the floor: the base stands on it."""
+PANDA_SELF_COLLISION_PAIRS = tuple(
+    (base, far)
+    for base in ("panda_link0", "panda_link1", "panda_link2")
+    for far in ("panda_link5", "panda_link6", "panda_link7", "panda_hand", "panda_leftfinger", "panda_rightfinger")
+)
+"""Links the self-collision barrier keeps apart: the base and shoulder against the forearm, wrist
+and hand. Of the pairs no joint connects, these (and the wrist's, :data:`PANDA_WRIST_CLEARANCE`)
+are the ones PyBullet finds in contact in random configurations within the joint limits
+(``tests/test_panda_self_collision.py``); the others never touch, so they need no barrier."""
+PANDA_WRIST_CLEARANCE = {"panda_joint6": 0.75}
+"""Lower joint limits (rad) the joint-limit barrier uses instead of the URDF's, for self-collision.
+Link 5 (the forearm) against link 7, the hand and the fingers: their relative pose depends on
+joints 6 and 7 alone, and they sit within 2 cm of each other whatever the angles, too close for
+spheres to tell apart; PyBullet finds them in contact only below q6 = 0.73 (for some q7), so
+keeping q6 >= 0.75 (the URDF allows -0.087) keeps the wrist off the forearm."""
 
 PANDA_TUNED_ATTRACTOR = dict(gain=5.0, alpha=20.0, eta=10.0, w_u=100.0, w_l=100.0)
 """RMPflow's attractor at the Panda's end effector, tuned on validation tasks (env seeds 50,000 and
@@ -90,6 +108,8 @@ class PandaGraph(ReachingGraph):
     :param damping_kwargs: :class:`Damping` arguments.
     :param joint_limit_kwargs: the joint-limit barrier's :class:`CollisionBarrier` arguments.
     :param sphere_counts: collision spheres per link.
+    :param self_collision_pairs: pairs of links whose spheres a barrier keeps apart.
+    :param joint_lower_limits: lower joint limits to use instead of the URDF's where higher.
     :param solver_options: ``backend``, ``max_action``, ``compile_solve``, ``solve_in_float64``,
         ``compile_after_seconds`` of :class:`RMPGraph`.
     """
@@ -105,6 +125,8 @@ class PandaGraph(ReachingGraph):
         damping_kwargs: dict | None = None,
         joint_limit_kwargs: dict | None = None,
         sphere_counts: dict[str, int] | None = None,
+        self_collision_pairs: Sequence[tuple[str, str]] = PANDA_SELF_COLLISION_PAIRS,
+        joint_lower_limits: Mapping[str, float] | None = None,
         **solver_options: Any,
     ) -> None:
         spec = PandaSpec() if spec is None else spec
@@ -122,6 +144,9 @@ class PandaGraph(ReachingGraph):
             "sphere_radii", torch.cat([torch.as_tensor(r) for _, r in spheres.values()]).double(), persistent=False
         )
         self.register_buffer("floor_spheres", torch.tensor([link not in FLOOR_FREE_LINKS for link in links]), persistent=False)
+        self.register_buffer("self_collision_spheres", sphere_pairs(links, self_collision_pairs), persistent=False)
+        lower_limits = PANDA_WRIST_CLEARANCE if joint_lower_limits is None else joint_lower_limits
+        self.register_buffer("lower", raised_limits(self.kinematics, lower_limits), persistent=False)
         self.joint_limit = CollisionBarrier(**(joint_limit_kwargs or {}))
         self.velocity_cap = VelocityCap(max_speed=float(self.kinematics.max_velocity.min()), soft_speed=1.5)
 
@@ -130,9 +155,12 @@ class PandaGraph(ReachingGraph):
         dtype = observation.dtype
         sphere_centers = self.sphere_centers.to(dtype)
         sphere_radii = self.sphere_radii.to(dtype)
-        lower, upper = self.kinematics.lower.to(dtype), self.kinematics.upper.to(dtype)
+        lower, upper = self.lower.to(dtype), self.kinematics.upper.to(dtype)
         links = list(self.sphere_links)
         floor = self.floor_spheres
+        first, second = self.self_collision_spheres
+        pair_radii = sphere_radii[first] + sphere_radii[second]
+        self_collision = len(pair_radii) > 0  # a leaf of dimension 0 would be refused
 
         def task_map(q: torch.Tensor) -> list[torch.Tensor]:
             positions, rotations = self.kinematics(q)
@@ -141,7 +169,10 @@ class PandaGraph(ReachingGraph):
             obstacle_distances = gaps - sphere_radii[:, None]  # (B, S, K)
             floor_heights = spheres[:, floor, 2] - sphere_radii[floor]  # (B, S_floor)
             limits = torch.cat((q - lower, upper - q), dim=1)  # (B, 2 * 7)
-            return [positions[:, self.end_effector], obstacle_distances.flatten(1), floor_heights, limits, q, q]
+            outputs = [positions[:, self.end_effector], obstacle_distances.flatten(1), floor_heights, limits, q, q]
+            if self_collision:
+                outputs.append((spheres[:, first] - spheres[:, second]).norm(dim=-1) - pair_radii)  # (B, P)
+            return outputs
 
         sphere_count = len(links)
         active = c.active.unsqueeze(1).expand(-1, sphere_count, -1).flatten(1)
@@ -153,7 +184,39 @@ class PandaGraph(ReachingGraph):
             self.damping,
             self.velocity_cap,
         ]
+        if self_collision:
+            leaves.append(self.barrier)
         return c.q, c.qd, task_map, leaves
+
+
+def sphere_pairs(sphere_links: Sequence[str], link_pairs: Sequence[tuple[str, str]]) -> torch.Tensor:
+    """Indices ``(2, P)`` of every pair of spheres on two links that ``link_pairs`` names."""
+    known = set(sphere_links)
+    for pair in link_pairs:
+        if len(pair) != 2 or not set(pair) <= known:
+            raise ValueError(f"self_collision_pairs must name two links with spheres ({sorted(known)}), got {pair!r}")
+    wanted = {frozenset(pair) for pair in link_pairs}
+    indices = [
+        (i, j)
+        for i, a in enumerate(sphere_links)
+        for j, b in enumerate(sphere_links)
+        if i < j and a != b and frozenset((a, b)) in wanted
+    ]
+    return torch.tensor(indices, dtype=torch.long).reshape(-1, 2).T
+
+
+def raised_limits(kinematics: KinematicTree, lower_limits: Mapping[str, float]) -> torch.Tensor:
+    """The actuated joints' lower limits ``(n,)``, each raised to ``lower_limits[joint]`` where that is higher."""
+    lower = kinematics.lower.clone()
+    for joint, limit in lower_limits.items():
+        if joint not in kinematics.actuated:
+            raise ValueError(f"joint_lower_limits names {joint!r}, not one of the actuated joints {kinematics.actuated}")
+        index = kinematics.actuated.index(joint)
+        upper = float(kinematics.upper[index])
+        if not limit < upper:
+            raise ValueError(f"joint_lower_limits[{joint!r}] = {limit} must be below the upper limit {upper}")
+        lower[index] = max(float(lower[index]), float(limit))
+    return lower
 
 
 register_robot(Robot("panda", PandaSpec, PandaGraph, PANDA_GRAPHS))
