@@ -40,10 +40,10 @@ class PandaReachConfig:
     goal_tolerance: float = 0.05
     collision_penalty: float = 100.0
     terminate_on_collision: bool = True
-    count_self_collisions: bool = False
-    """Report ``info["self_collision"]``: PyBullet finds two links of the arm that are not joined
-    to each other in contact at the end of the step (about 1 ms per step, so off in training and
-    on in evaluation). Reported, not penalised: the RMP² graph has no self-collision RMP."""
+    count_self_collisions: bool = True
+    """Check for self-collisions at the end of each step: PyBullet finds two links of the arm that
+    are not joined to each other in contact. One is a collision (penalty, termination) and is
+    reported as ``info["self_collision"]``. ``False`` skips the query (about 1 ms per step)."""
     spec: PandaSpec = field(default_factory=PandaSpec)
 
 
@@ -57,7 +57,8 @@ class PandaReachEnv(gym.Env):
     velocities clipped to the URDF's limits. The goal is the end effector's position at a random
     joint configuration (so it is reachable); obstacles are static spheres placed clear of the start
     configuration and of the goal. A collision is any contact PyBullet reports between the arm and
-    an obstacle or the floor, checked at every physics step.
+    an obstacle or the floor, checked at every physics step, or between two links of the arm that
+    no joint connects (a self-collision), checked at the end of each step.
 
     ## Action Space
     ``Box(-1, 1, (7,))``: joint accelerations divided by 10 rad/s².
@@ -72,11 +73,10 @@ class PandaReachEnv(gym.Env):
     ## Episode End
     Terminated on a collision (``terminate_on_collision``); truncated after ``horizon`` steps.
     ``info["is_success"]``: the end effector within ``goal_tolerance`` of the goal;
-    ``info["joint_limit_violation"]``: a joint past its URDF limit; ``info["self_collision"]``
-    (with ``count_self_collisions``, as evaluation sets it): two links that no joint connects in
-    contact. Self-contacts are reported, neither penalised nor terminating, and starts are not
-    screened for them (2 of 500 random configurations 20 % inside the limits have one, the hand
-    touching link 5).
+    ``info["joint_limit_violation"]``: a joint past its URDF limit; ``info["collision"]``: any
+    collision, ``info["self_collision"]``: a self-collision among them. Start and goal
+    configurations are free of self-contact (2 of 500 random configurations 20 % inside the limits
+    are not: the hand touching link 5; they are drawn again).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
@@ -173,15 +173,16 @@ class PandaReachEnv(gym.Env):
                 return True
         return False
 
-    def _configuration_above_floor(self, rng: np.random.Generator) -> np.ndarray:
+    def _free_configuration(self, rng: np.random.Generator) -> np.ndarray:
         """A random configuration 20 % inside the joint limits with every link but the base at
-        least 5 cm above the floor (before this, the start of env seed 10011 had a finger 8 mm into it)."""
+        least 5 cm above the floor (before this, the start of env seed 10011 had a finger 8 mm into it)
+        and no self-contact."""
         margin = 0.2 * (self.upper - self.lower)
         while True:
             q = rng.uniform(self.lower + margin, self.upper - margin)
             self._set_configuration(q)
             near = self._p.getClosestPoints(self.robot, self.floor, 0.05, physicsClientId=self.client)
-            if all(point[3] == -1 for point in near):  # only the base (link -1) stands on the floor
+            if all(point[3] == -1 for point in near) and not self._in_self_contact():  # only the base on the floor
                 return q
 
     def _sphere(self, center: np.ndarray, radius: float) -> int:
@@ -202,8 +203,8 @@ class PandaReachEnv(gym.Env):
         for body in self.obstacle_bodies:
             self._p.removeBody(body, physicsClientId=self.client)
         self.obstacle_bodies = []
-        start_q = self._configuration_above_floor(rng)
-        goal_q = self._configuration_above_floor(rng)
+        start_q = self._free_configuration(rng)
+        goal_q = self._free_configuration(rng)
         self._set_configuration(goal_q)
         self.goal = self.end_effector_position()
         count = int(rng.integers(config.obstacles[0], config.obstacles[1] + 1))
@@ -251,6 +252,8 @@ class PandaReachEnv(gym.Env):
         for _ in range(round(config.dt * 240)):
             self._p.stepSimulation(physicsClientId=self.client)
             collision = collision or self._in_contact()
+        self_collision = config.count_self_collisions and self._in_self_contact()
+        collision = collision or self_collision
         self.steps += 1
         distance = float(np.linalg.norm(self.end_effector_position() - self.goal))
         reward = -distance - config.collision_penalty * collision
@@ -260,7 +263,7 @@ class PandaReachEnv(gym.Env):
         info = {
             "collision": collision,
             "joint_limit_violation": bool(((q < self.lower) | (q > self.upper)).any()),
-            "self_collision": self._in_self_contact() if config.count_self_collisions else False,
+            "self_collision": self_collision,
             "distance_to_goal": distance,
             "is_success": distance <= config.goal_tolerance,
         }

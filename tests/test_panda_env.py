@@ -130,8 +130,8 @@ def test_the_vec_env_benchmark_runs(capsys):
     assert "| DummyVecEnv of PandaReachEnv |" in capsys.readouterr().out
 
 
-def test_self_collisions_are_counted_between_links_no_joint_connects():
-    env = gym.make(ENV_ID, count_self_collisions=True).unwrapped
+def test_self_collisions_are_collisions_between_links_no_joint_connects():
+    env = gym.make(ENV_ID).unwrapped
     env.reset(seed=0)
     links = {env._p.getJointInfo(env.robot, j)[12].decode(): j for j in range(env._p.getNumJoints(env.robot))}
     hand, link5, link6, link7 = (links[name] for name in ("panda_hand", "panda_link5", "panda_link6", "panda_link7"))
@@ -143,6 +143,12 @@ def test_self_collisions_are_counted_between_links_no_joint_connects():
     # One of the 2 of 500 random configurations with a self-contact: the hand 1.3 mm into link 5.
     env._set_configuration(np.array([-0.802, 0.506, 0.21, -2.467, -0.539, 0.715, -0.68]))
     assert env._in_self_contact()
-    _, _, _, _, info = env.step(np.zeros(7, dtype=np.float32))
-    assert info["self_collision"] and not info["collision"]  # reported, not a collision
+    _, reward, terminated, _, info = env.step(np.zeros(7, dtype=np.float32))
+    assert info["self_collision"] and info["collision"] and terminated and reward < -env.config.collision_penalty + 1e-9
+    unchecked = gym.make(ENV_ID, count_self_collisions=False).unwrapped
+    unchecked.reset(seed=0)
+    unchecked._set_configuration(np.array([-0.802, 0.506, 0.21, -2.467, -0.539, 0.715, -0.68]))
+    _, _, terminated, _, info = unchecked.step(np.zeros(7, dtype=np.float32))
+    assert not info["self_collision"] and not info["collision"] and not terminated
+    unchecked.close()
     env.close()

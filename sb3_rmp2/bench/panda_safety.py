@@ -4,9 +4,9 @@
 [--env sb3_rmp2/PandaReach-v0]`` runs the deterministic RMP2Policy (``PandaGraph``) of
 ``--inits`` random initialisations of the learned goal RMP (seeds ``--first-init``,
 ``--first-init`` + 1, ...) for ``--episodes`` episodes each (env seeds 10000, 10001, ...) and
-prints the episodes with a collision (PyBullet contacts: arm vs obstacles or floor), with a
-joint-limit violation, with a self-collision (two links no joint connects in contact, checked
-once a step), and that reached the goal, with the hand-specified attractor as reference.
+prints the episodes with a collision (PyBullet contacts: arm vs obstacles or floor, or two links
+no joint connects, checked once a step), of which self-collisions, with a joint-limit violation,
+and that reached the goal, with the hand-specified attractor as reference.
 The episodes of an initialisation run together (one batched policy call per step); the final
 distance column is the median over initialisations of their mean.
 """
@@ -56,7 +56,7 @@ def main(argv: list[str] | None = None) -> dict:
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     rows = {}
-    columns = "episodes | collided | joint-limit violations | self-collisions | reached | final distance (m) | s"
+    columns = "episodes | collided | of which self-collisions | joint-limit violations | reached | final distance (m) | s"
     print(f"| policy | {columns} |")
     print("|---|---|---|---|---|---|---|---|")
     learned_inits = range(args.first_init, args.first_init + args.inits)
@@ -68,8 +68,8 @@ def main(argv: list[str] | None = None) -> dict:
         counts = run(args.env, graph, inits, args.episodes)
         rows[label] = counts
         print(
-            f"| {label} | {counts['episodes']} | {counts['collided']} | {counts['limit_violations']} |"
-            f" {counts['self_collisions']} | {counts['reached']} | "
+            f"| {label} | {counts['episodes']} | {counts['collided']} | {counts['self_collisions']} |"
+            f" {counts['limit_violations']} | {counts['reached']} | "
             f"{np.median(counts['final_distance']):.3f} | {time.perf_counter() - start:.0f} |",
             flush=True,
         )
