@@ -1,7 +1,7 @@
 """Would a native batched vec env pay off for the Panda? Simulator time per env step, measured.
 
 ``python -m sb3_rmp2.bench.panda_vec_env [--envs 16] [--steps 50]`` times, per env step (24
-physics steps of 1/240 s and the contact checks the env makes at each):
+physics steps of 1/240 s, the contact checks the env makes at each, and its self-collision check):
 
 - ``DummyVecEnv``: SB3's vec env of ``--envs`` ``PandaReachEnv`` (one PyBullet world each), random
   actions: what training uses;
@@ -71,6 +71,8 @@ def one_world_seconds_per_step(envs: int, steps: int) -> float:
             pybullet.stepSimulation(physicsClientId=client)
             for arm in arms:
                 pybullet.getContactPoints(arm, floor, physicsClientId=client)
+        for arm in arms:  # the env's self-collision query, once a step
+            pybullet.getClosestPoints(arm, arm, 0.0, physicsClientId=client)
     elapsed = time.perf_counter() - start
     pybullet.disconnect(client)
     return elapsed / (steps * envs)
