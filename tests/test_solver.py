@@ -67,7 +67,13 @@ def test_float32_keeps_dtype_and_matches_float64(backend):
     qdd64 = rmp2(arm64.task_map, arm64.leaf_rmps(), q, qd, backend=backend)
     qdd32 = rmp2(arm32.task_map, arm32.leaf_rmps(), q.float(), qd.float(), backend=backend)
     assert qdd32.dtype == torch.float32
-    assert_relative_close(qdd32.double(), qdd64, 1e-4)
+    # Round-off of a solve is bounded by the condition number times the unit round-off; these
+    # states' root metrics have condition numbers up to ~6,000 (float32's eps 1.2e-7: bound ~7e-4).
+    # A fixed 1e-4 failed on another CPU (1.13e-4, an AMD EPYC), inside this bound.
+    metric, _ = root_rmp(arm64.task_map, arm64.leaf_rmps(), q, qd, backend=backend)
+    bound = float(torch.linalg.cond(metric.detach()).max()) * torch.finfo(torch.float32).eps
+    assert bound < 1e-3  # the check stays a check: these states are not ill-conditioned
+    assert_relative_close(qdd32.double(), qdd64, bound)
 
 
 @pytest.mark.parametrize("backend", list(BACKENDS))
