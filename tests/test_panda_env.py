@@ -1,5 +1,5 @@
 """sb3_rmp2/PandaReach-v0 (PyBullet): the env checkers, training smoke runs, and the random-weight
-safety check (issue 17, first version)."""
+safety check (issue 17)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The Franka Panda (issue 17, in progress): task map and leaf RMPs from its URDF.
+"""The Franka Panda: task map and leaf RMPs from its URDF (issue 17).
 
 The kinematics are read at run time from the description PyBullet ships
 (``pybullet_data/franka_panda/panda.urdf``, the ``[panda]`` extra), never copied here. The task
