@@ -26,6 +26,7 @@ from sb3_rmp2.executors import EXECUTORS, RunsFailedError, check_ray_installed
 from sb3_rmp2.experiment import EXPERIMENT, experiment_command, plan_experiment
 from sb3_rmp2.run_directory import RunDirectoryError
 from sb3_rmp2.training import (
+    PAPER_LEARNED_PRESET,
     PAPER_PRESET,
     MissingExtraError,
     TrainConfig,
@@ -104,10 +105,17 @@ def config_from_arguments(arguments: argparse.Namespace, given: list[str]) -> Tr
     values = {item.name: getattr(arguments, item.name) for item in dataclasses.fields(TrainConfig)}
     for name in JSON_OPTIONS:
         values[name] = json_object(values[name], f"--{name.replace('_', '-')}")
-    if values["preset"] in ("paper", "paper-grid"):
+    if values["preset"] is not None:
         explicit = {token.split("=")[0][2:].replace("-", "_") for token in given if token.startswith("--")}
-        preset = PAPER_PRESET | (dict(seeds=list(range(8))) if values["preset"] == "paper-grid" else {})
+        preset = {
+            "paper": PAPER_PRESET,
+            "paper-learned": PAPER_LEARNED_PRESET,
+            "paper-grid": PAPER_PRESET | dict(seeds=list(range(8))),
+        }[values["preset"]]
         values.update({key: value for key, value in preset.items() if key not in explicit})
+        for name in JSON_OPTIONS:  # a JSON option given with a preset adds to the preset's, key by key
+            if name in explicit and name in preset:
+                values[name] = preset[name] | values[name]
     return TrainConfig(**values)
 
 

@@ -21,6 +21,7 @@ from torch import nn
 from sb3_rmp2.envs.spec import DEFAULT_SPEC, ReachingSpec
 from sb3_rmp2.rmp.graph import RMPGraph
 from sb3_rmp2.robots import UnknownRobotError, robot_for_spec
+from sb3_rmp2.value_features import value_features_module
 
 __all__ = ["MLP_BASELINE_KWARGS", "RMP2Policy", "mlp_baseline_kwargs", "register_policy_aliases", "resolve_graph"]
 
@@ -58,6 +59,9 @@ class RMP2Policy(ActorCriticPolicy):
     :param log_std_init: initial log standard deviation of the *acceleration* (the paper's RMP
         run: 0.0); stored as ``log_std_init - log(graph.action_scale)`` in action units.
     :param ortho_init: orthogonal initialisation of the value net.
+    :param value_features: what the value net reads: ``"observation"`` (the flattened observation,
+        the paper's critic) or ``"relative"`` (goal- and obstacle-relative features of a point
+        robot, :class:`sb3_rmp2.value_features.RelativeValueFeatures`: less noisy advantages).
     :param kwargs: the remaining arguments of ``ActorCriticPolicy`` (optimizer, ...).
     """
 
@@ -73,6 +77,7 @@ class RMP2Policy(ActorCriticPolicy):
         activation_fn: type[nn.Module] = nn.Tanh,
         log_std_init: float = 0.0,
         ortho_init: bool = True,
+        value_features: str = "observation",
         **kwargs: Any,
     ) -> None:
         if not isinstance(observation_space, spaces.Box) or len(observation_space.shape) != 1:
@@ -88,6 +93,9 @@ class RMP2Policy(ActorCriticPolicy):
         if not isinstance(net_arch, dict) or net_arch.get("pi", []) != [] or "vf" not in net_arch:
             raise ValueError(f"net_arch must be dict(pi=[], vf=[hidden sizes]) for RMP2Policy, got {net_arch!r}")
         self.graph_class, self.graph_kwargs = resolve_graph(observation_space, graph, graph_class, graph_kwargs)
+        # A plain attribute until _build (nn.Module forbids submodules before Module.__init__).
+        features = value_features_module(value_features, getattr(observation_space, "task_spec", None))
+        self.__dict__["_pending_value_features"] = features
         super().__init__(
             observation_space,
             action_space,
@@ -98,6 +106,7 @@ class RMP2Policy(ActorCriticPolicy):
             ortho_init=ortho_init,
             **kwargs,
         )
+        self.value_features = value_features
 
     def _build(self, lr_schedule: Schedule) -> None:
         """SB3's ``_build`` with the RMP² graph as ``action_net`` and no re-initialisation of it."""
@@ -114,6 +123,10 @@ class RMP2Policy(ActorCriticPolicy):
             )
         assert isinstance(self.action_dist, DiagGaussianDistribution)
         self._build_mlp_extractor()
+        features = self.__dict__.pop("_pending_value_features", None)
+        if features is not None:
+            self.mlp_extractor.value_net = self._value_net_on(features)
+            self.mlp_extractor.latent_dim_vf = self.net_arch["vf"][-1] if self.net_arch["vf"] else features.size
         self.action_net = graph  # the Gaussian mean: latent_pi is the flattened observation
         log_std = self.log_std_init - math.log(graph.action_scale)
         self.log_std = nn.Parameter(torch.full((graph.action_size,), log_std), requires_grad=True)
@@ -124,6 +137,15 @@ class RMP2Policy(ActorCriticPolicy):
             self.value_net.apply(lambda module: self.init_weights(module, gain=1.0))
         self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
 
+    def _value_net_on(self, features: nn.Module) -> nn.Sequential:
+        """The value net's hidden layers (``net_arch["vf"]``) reading ``features(observation)``."""
+        layers: list[nn.Module] = [features]
+        width = features.size
+        for size in self.net_arch["vf"]:
+            layers += [nn.Linear(width, size), self.activation_fn()]
+            width = size
+        return nn.Sequential(*layers).to(self.device)
+
     @property
     def graph(self) -> RMPGraph:
         """The RMP² graph that gives the mean action."""
@@ -131,7 +153,7 @@ class RMP2Policy(ActorCriticPolicy):
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
-        data.update(graph_class=self.graph_class, graph_kwargs=self.graph_kwargs)
+        data.update(graph_class=self.graph_class, graph_kwargs=self.graph_kwargs, value_features=self.value_features)
         return data
 
 

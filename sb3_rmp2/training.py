@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import os
 import time
 import warnings
@@ -31,9 +32,11 @@ from sb3_rmp2.run_directory import (
 
 __all__ = [
     "ALGORITHMS",
+    "PAPER_LEARNED_PRESET",
     "PAPER_PRESET",
     "PAPER_RETURNS",
     "POLICIES",
+    "RLFAMILY_NPG",
     "MissingExtraError",
     "TrainConfig",
     "algorithm_class",
@@ -91,8 +94,9 @@ class TrainConfig:
         default="residual",
         metadata={
             "help": "RMP2Policy's graph (point reach, arm): residual (a learned residual on a tuned attractor), "
-            "paper (the paper's learned goal RMP from scratch), attractor (the tuned attractor, no learning)",
-            "choices": ("residual", "paper", "attractor"),
+            "paper (the paper's learned goal RMP from scratch), learned (point reach: the paper's class "
+            "re-parameterised to learn, docs/learning.md), attractor (the tuned attractor, no learning)",
+            "choices": ("residual", "paper", "learned", "attractor"),
         },
     )
     graph_kwargs: dict[str, Any] = field(
@@ -137,9 +141,11 @@ class TrainConfig:
     preset: str | None = field(
         default=None,
         metadata={
-            "help": "paper: the paper's 500 iterations and policy class (explicit options win); paper-grid (experiment"
-            " only): that, 8 seeds, and the neural net's grid of the paper's Fig. 2",
-            "choices": ("paper", "paper-grid"),
+            "help": "paper: the paper's 500 iterations and policy class (explicit options win); paper-learned: that,"
+            " re-parameterised to learn (graph learned, relative value features, rlfamily's NPG settings;"
+            " docs/learning.md); paper-grid (experiment only): paper, 8 seeds, and the neural net's grid of the"
+            " paper's Fig. 2",
+            "choices": ("paper", "paper-learned", "paper-grid"),
             "default_text": "none",
         },
     )
@@ -168,6 +174,14 @@ class TrainConfig:
         default=False,
         metadata={"help": "torch.compile RMP2Policy's solve from the first call (auto compiles once eager solves took 20 s)"},
     )
+    value_features: str = field(
+        default="observation",
+        metadata={
+            "help": "what RMP2Policy's value function reads: observation (the raw observation, the paper's critic) or "
+            "relative (goal- and obstacle-relative features, point reach only: less noisy advantages)",
+            "choices": ("observation", "relative"),
+        },
+    )
     gamma: float = field(default=0.99, metadata={"help": "discount factor"})
     gae_lambda: float = field(default=0.98, metadata={"help": "GAE lambda"})
     progress_bar: bool = field(default=True, metadata={"help": "show a progress bar (single worker only)"})
@@ -191,6 +205,8 @@ class TrainConfig:
             raise ValueError(f"--eval-every must be >= 0, got {self.eval_every}")
         if self.timesteps is not None and self.timesteps < 1:
             raise ValueError(f"--timesteps must be >= 1, got {self.timesteps}")
+        if self.policy != "rmp2" and self.value_features != "observation":
+            raise ValueError(f"--value-features {self.value_features} is an RMP2Policy option: use --policy rmp2")
         if self.resume and self.overwrite:
             raise ValueError("--resume and --overwrite exclude each other: continue a run, or replace it")
 
@@ -206,6 +222,19 @@ class TrainConfig:
 PAPER_PRESET = dict(iterations=500, training_collision_check="sampled", graph="paper")
 """The paper's run length, training-time collision check and policy class (Appendix D.1, D.2); the
 step sizes and initial standard deviations per policy are the NPG defaults below (0.1 / 0.0 and 0.05 / e)."""
+
+RLFAMILY_NPG = dict(moment_decay=0.999, cg_max_steps=20, cg_damping=0.1, value_target_lambda=0.98)
+"""NPG settings of rlfamily, the code the paper trained with ([4], ``scripts/configs.py`` and its
+adaptive second-order update): moving average of ``g^T F^-1 g`` at rate 0.999, 20 CG iterations,
+Fisher damping 0.1, TD(0.98) value targets. Its step size ``eta`` bounds the KL of a step by
+``eta^2`` where ours bounds it by ``eta^2 / 2``: the paper's 0.1 is our ``0.1 * sqrt(2)``."""
+
+PAPER_LEARNED_PRESET = PAPER_PRESET | dict(
+    graph="learned", value_features="relative", step_size=0.1 * math.sqrt(2), algorithm_kwargs=RLFAMILY_NPG
+)
+"""The paper's run (500 NPG iterations, sampled collision check, its barriers and damping) with
+what made its policy class learn (docs/learning.md): the ``"learned"`` goal RMP, relative value
+features, and rlfamily's NPG settings at the paper's step size."""
 
 
 # --- building a model ---------------------------------------------------------------------------
@@ -288,7 +317,9 @@ def make_model(config: TrainConfig, seed: int, env, log_directory: Path):
         policy = "RMP2Policy"
         graph_kwargs = dict(backend=config.backend, compile_solve=True if config.compile else None)
         graph_kwargs |= config.graph_kwargs
-        policy_kwargs: dict[str, Any] = dict(log_std_init=0.0, graph=config.graph, graph_kwargs=graph_kwargs)
+        policy_kwargs: dict[str, Any] = dict(
+            log_std_init=0.0, graph=config.graph, graph_kwargs=graph_kwargs, value_features=config.value_features
+        )
     else:
         policy = "MlpPolicy"
         policy_kwargs = sb3_rmp2.mlp_baseline_kwargs(action_scale)

@@ -149,6 +149,7 @@ def test_nan_observations_raise_and_inside_obstacle_is_finite():
         (dict(net_arch=dict(pi=[64], vf=[64])), "net_arch must be dict"),
         (dict(graph_kwargs=dict(goal_rmp="magic")), "goal_rmp must be one of"),
         (dict(graph_kwargs=dict(backend="sideways")), "backend must be 'auto' or one of"),
+        (dict(value_features="absolute"), "value_features must be one of"),
     ],
 )
 def test_bad_policy_kwargs_raise(policy_kwargs, message):
@@ -298,3 +299,31 @@ def test_rmp_graph_build_is_abstract_and_nn_module_compile_is_not_shadowed():
     with pytest.raises(TypeError, match="abstract"):
         RMPGraph(15, 2, 50.0)
     assert callable(PointReachGraph().compile)  # nn.Module.compile, not a bool
+
+
+def test_relative_value_features_feed_the_critic_and_survive_save_load(tmp_path):
+    from sb3_rmp2.value_features import RelativeValueFeatures
+
+    model = PPO("RMP2Policy", ENV_ID, seed=0, policy_kwargs=dict(value_features="relative"), **SMALL[PPO])
+    assert isinstance(model.policy.mlp_extractor.value_net[0], RelativeValueFeatures)
+    model.learn(64)
+    obs = torch.as_tensor(observations())
+    values = model.policy.predict_values(obs)
+    model.save(tmp_path / "model.zip")
+    loaded = PPO.load(tmp_path / "model.zip")
+    assert loaded.policy.value_features == "relative"
+    torch.testing.assert_close(loaded.policy.predict_values(obs), values)
+    with pytest.raises(ValueError, match="needs a point robot"):
+        PPO("RMP2Policy", "sb3_rmp2/PlanarArmReach-v0", policy_kwargs=dict(value_features="relative"), **SMALL[PPO])
+
+
+def test_relative_value_features_are_the_offsets_and_clearances():
+    from sb3_rmp2.value_features import RelativeValueFeatures
+
+    # x = (1, 2), xd = (0, -1), g = (4, 6); one obstacle at (1, 5) of radius 1, two empty slots.
+    observation = torch.tensor([[1.0, 2.0, 0.0, -1.0, 4.0, 6.0, 1.0, 5.0, 1.0, 0.0, 0.0, -1.0, 0.0, 0.0, -1.0]])
+    features = RelativeValueFeatures(DEFAULT_SPEC)(observation)[0]
+    assert features.shape == (RelativeValueFeatures(DEFAULT_SPEC).size,) == (18,)
+    torch.testing.assert_close(features[:6], torch.tensor([-3.0, -4.0, 5.0, 0.0, -1.0, -0.8]))  # e, |e|, xd, -xd.e/|e|
+    torch.testing.assert_close(features[6:10], torch.tensor([0.0, 3.0, 2.0, 1.0]))  # o - x, |o - x| - r, present
+    assert torch.equal(features[10:], torch.zeros(8))  # empty slots

@@ -180,6 +180,33 @@ def test_metric_offset_and_output_scale_shape_the_initial_metric():
     assert torch.linalg.eigvalsh(LearnedGoalRMP(metric_offset=1.0)(x, xd, goal)[0]).min() >= 0
 
 
+def test_zero_at_goal_makes_the_goal_at_rest_an_equilibrium_whatever_the_weights():
+    torch.manual_seed(0)
+    rmp = LearnedGoalRMP(inputs="offset", metric_offset=1.0, zero_at_goal=True).double()
+    with torch.no_grad():
+        for parameter in rmp.parameters():
+            parameter.add_(torch.randn_like(parameter))  # weights far from their initialisation
+    goal = torch.randn(5, 2, dtype=f64) * 3
+    _, force = rmp(goal.clone(), torch.zeros(5, 2, dtype=f64), goal)
+    torch.testing.assert_close(force, torch.zeros(5, 2, dtype=f64))
+    _, away = rmp(goal + 1.0, torch.zeros(5, 2, dtype=f64), goal)
+    assert away.norm(dim=1).min() > 1e-6  # elsewhere the learned acceleration is not switched off
+    with pytest.raises(ValueError, match="zero_at_goal"):
+        LearnedGoalRMP(zero_at_goal=True)  # the paper's [x, xd, g] inputs have no single rest input
+
+
+def test_glorot_init_is_tensorflows_default_and_init_is_checked():
+    torch.manual_seed(0)
+    rmp = LearnedGoalRMP(init="glorot")
+    for net in (rmp.metric_net, rmp.acceleration_net):
+        for layer in (module for module in net if isinstance(module, torch.nn.Linear)):
+            bound = math.sqrt(6.0 / (layer.in_features + layer.out_features))
+            assert layer.weight.abs().max() <= bound and layer.weight.abs().max() > 0.9 * bound
+            assert torch.equal(layer.bias, torch.zeros_like(layer.bias))
+    with pytest.raises(ValueError, match="init must be one of"):
+        LearnedGoalRMP(init="he")
+
+
 def test_residual_goal_rmp_starts_at_its_prior_and_its_residual_gets_gradients():
     from sb3_rmp2.rmp.rmps import ResidualGoalRMP
 

@@ -257,6 +257,7 @@ def test_plot_command_writes_learning_curves(tmp_path, monkeypatch):
         (["train", "--iterations", "0"], "--iterations must be >= 1"),
         (["train", "--preset", "fast"], "argument --preset: invalid choice"),
         (["train", "--resume", "--overwrite"], "--resume and --overwrite exclude each other"),
+        (["train", "--policy", "nn", "--value-features", "relative"], "is an RMP2Policy option"),
         (["train", "--env-kwargs", "{penalty: 1}"], "--env-kwargs must be a JSON object"),
         (["train", "--env-kwargs", "[1]"], "--env-kwargs must be a JSON object"),
         (["evaluate", "missing/model.zip"], "no model at"),
@@ -270,14 +271,32 @@ def test_bad_command_lines_exit_with_a_message(arguments, message, capsys):
 
 
 @pytest.mark.parametrize(
-    ("graph", "goal_rmp"), [("residual", "ResidualGoalRMP"), ("paper", "LearnedGoalRMP"), ("attractor", "GoalAttractor")]
+    ("graph", "goal_rmp"),
+    [
+        ("residual", "ResidualGoalRMP"),
+        ("paper", "LearnedGoalRMP"),
+        ("learned", "LearnedGoalRMP"),
+        ("attractor", "GoalAttractor"),
+    ],
 )
 def test_the_graph_option_picks_the_point_reach_graph(graph, goal_rmp, tmp_path):
     config = cli.config_from_argv(["--graph", graph, "--n-envs", "2"])
     model = training.make_model(config, 0, training.make_env(config, 0), log_directory=tmp_path)
     assert type(model.policy.graph.goal_rmp).__name__ == goal_rmp
-    if graph != "paper":
+    if graph in ("paper", "learned"):  # the paper's barriers and damping
+        assert model.policy.graph.barrier.epsilon == 0.2 and model.policy.graph.damping.mass == 0.1
+    else:
         assert model.policy.graph.barrier.epsilon == 1.0 and model.policy.graph.damping.mass == 1.0
+    assert getattr(model.policy.graph.goal_rmp, "zero_at_goal", False) is (graph == "learned")
+
+
+def test_paper_learned_preset_is_the_paper_run_with_the_learning_fixes(tmp_path):
+    config = cli.config_from_argv(["--preset", "paper-learned", "--n-envs", "2", "--algorithm-kwargs", '{"cg_damping": 0.5}'])
+    assert (config.iterations, config.graph, config.value_features) == (500, "learned", "relative")
+    assert config.algorithm_kwargs == training.RLFAMILY_NPG | {"cg_damping": 0.5}  # given JSON adds to the preset's
+    model = training.make_model(config, 0, training.make_env(config, 0), log_directory=tmp_path)
+    assert (model.moment_decay, model.cg_max_steps, model.cg_damping, model.value_target_lambda) == (0.999, 20, 0.5, 0.98)
+    assert model.step_size == pytest.approx(0.1414, abs=1e-4) and model.policy.value_features == "relative"
 
 
 def test_paper_preset_sets_defaults_that_explicit_options_override():

@@ -210,6 +210,7 @@ def _mlp(in_features: int, hidden_sizes: Sequence[int], out_features: int, activ
 
 
 LEARNED_GOAL_INPUTS = ("position_and_goal", "offset")
+LEARNED_GOAL_INITS = ("torch", "glorot")
 
 
 class LearnedGoalRMP(nn.Module):
@@ -241,6 +242,10 @@ class LearnedGoalRMP(nn.Module):
     :param inputs: ``"position_and_goal"`` (the paper's ``[x, xd, g]``) or ``"offset"`` (``[x - g, xd]``).
     :param metric_offset: ``c`` of the metric, ``>= 0``.
     :param output_scale: multiplies the initial weights and biases of both output layers, ``>= 0``.
+    :param zero_at_goal: with ``inputs="offset"``, subtract the acceleration net's output at
+        ``x = g, xd = 0``, so the goal at rest is an equilibrium whatever the weights.
+    :param init: ``"torch"`` (PyTorch's default initialisation) or ``"glorot"`` (Glorot-uniform
+        weights and zero biases, the TensorFlow default the paper's code used).
     """
 
     def __init__(
@@ -253,6 +258,8 @@ class LearnedGoalRMP(nn.Module):
         inputs: str = "position_and_goal",
         metric_offset: float = 0.0,
         output_scale: float = 1.0,
+        zero_at_goal: bool = False,
+        init: str = "torch",
     ) -> None:
         super().__init__()
         if dim < 1 or context_dim < 0:
@@ -263,6 +270,10 @@ class LearnedGoalRMP(nn.Module):
             raise ValueError(f"inputs must be one of {LEARNED_GOAL_INPUTS}, got {inputs!r}")
         if inputs == "offset" and context_dim != dim:
             raise ValueError(f"inputs='offset' needs a goal of the task space's width {dim}, got context_dim={context_dim}")
+        if zero_at_goal and inputs != "offset":
+            raise ValueError("zero_at_goal=True needs inputs='offset' (the goal at rest is x - g = 0, xd = 0)")
+        if init not in LEARNED_GOAL_INITS:
+            raise ValueError(f"init must be one of {LEARNED_GOAL_INITS}, got {init!r}")
         if metric_offset < 0 or output_scale < 0:
             raise ValueError(f"metric_offset and output_scale must be >= 0, got {metric_offset} and {output_scale}")
         self.dim = dim
@@ -270,11 +281,17 @@ class LearnedGoalRMP(nn.Module):
         self.max_acceleration = max_acceleration
         self.inputs = inputs
         self.metric_offset = metric_offset
+        self.zero_at_goal = zero_at_goal
         in_features = 2 * dim + (context_dim if inputs == "position_and_goal" else 0)
         self.metric_net = _mlp(in_features, hidden_sizes, dim * dim, activation)
         self.acceleration_net = _mlp(in_features, hidden_sizes, dim, activation)
         with torch.no_grad():
             for net in (self.metric_net, self.acceleration_net):
+                if init == "glorot":
+                    for layer in net:
+                        if isinstance(layer, nn.Linear):
+                            nn.init.xavier_uniform_(layer.weight)
+                            nn.init.zeros_(layer.bias)
                 net[-1].weight.mul_(output_scale)
                 net[-1].bias.mul_(output_scale)
 
@@ -316,7 +333,10 @@ class LearnedGoalRMP(nn.Module):
         if self.metric_offset:
             factor = factor + self.metric_offset * torch.eye(self.dim, dtype=x.dtype, device=x.device)
         metric = factor @ factor.transpose(1, 2)
-        acceleration = self.acceleration_net(features).to(x.dtype)
+        acceleration = self.acceleration_net(features)
+        if self.zero_at_goal:
+            acceleration = acceleration - self.acceleration_net(torch.zeros_like(features[:1]))
+        acceleration = acceleration.to(x.dtype)
         if self.max_acceleration is not None:
             acceleration = self.max_acceleration * torch.tanh(acceleration / self.max_acceleration)
         return metric, acceleration

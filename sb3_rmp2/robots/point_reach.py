@@ -78,6 +78,7 @@ attractor (``gain=1``) crawls; its stiffer variants (gain 20–40 with ``w_u = 1
 
 POINT_REACH_GRAPHS: dict[str, dict] = {
     "paper": {},
+    "learned": dict(goal_rmp_kwargs=dict(inputs="offset", metric_offset=1.0, zero_at_goal=True)),
     "residual": dict(
         goal_rmp="residual",
         goal_rmp_kwargs=dict(max_acceleration=50.0, prior_kwargs=TUNED_ATTRACTOR),
@@ -92,7 +93,10 @@ POINT_REACH_GRAPHS: dict[str, dict] = {
     ),
 }
 """``PointReachGraph`` arguments by name. ``"paper"``: the paper's policy class (learned goal RMP on
-``[x, xd, g]``, barriers with epsilon 0.2, damping 0.1; the class defaults). ``"residual"``: a
+``[x, xd, g]``, barriers with epsilon 0.2, damping 0.1; the class defaults). ``"learned"``: the
+same class re-parameterised to learn (docs/learning.md): the goal RMP reads ``[x - g, xd]``, its
+metric starts near ``I`` (``metric_offset=1``) and the goal at rest is an equilibrium
+(``zero_at_goal``); the paper's barriers and damping. ``"residual"``: a
 learned residual on :data:`TUNED_ATTRACTOR` (:class:`ResidualGoalRMP`, residual accelerations up to
 the action bound), with barriers of metric floor ``epsilon = 1`` and accelerations capped at 100
 m/s², and damping of mass 1: a fast prior collided in 6 of 400 out-of-distribution episodes with
