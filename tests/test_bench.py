@@ -40,3 +40,13 @@ def test_adversarial_benchmark_counts_no_failures_and_writes_its_figure(tmp_path
     printed = capsys.readouterr().out
     assert "exceptions 0, non-finite 0, |Δa| > 0.1: 0" in printed and "64 of 64 refused" in printed
     assert (tmp_path / "float32_agreement.png").stat().st_size > 1000
+
+
+def test_pd_reference_prints_returns_that_improve_with_the_gain(capsys):
+    from sb3_rmp2.bench import pd_reference
+
+    soft, stiff = pd_reference.main(["--episodes", "3", "--gains", "0.4", "1", "9", "6"])
+    assert "| 0.4 | 1 |" in capsys.readouterr().out
+    assert stiff[(10.0, 0.0)] > soft[(10.0, 0.0)]  # a stiffer PD reaches sooner: less distance summed
+    with pytest.raises(SystemExit):
+        pd_reference.main(["--gains", "1"])
