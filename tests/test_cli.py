@@ -54,7 +54,9 @@ def test_train_help_shows_choices_and_exactly_one_default_per_option(capsys):
         "{rmp2,nn}",
         "{sampled,full}",
         "{auto,reverse,forward,direct}",
-        "{paper,paper-grid}",
+        "{paper,paper-learned,paper-grid}",
+        "{observation,relative}",
+        "{residual,paper,learned,attractor}",
     ):
         assert choices in text
     entries = option_helps(text)
