@@ -14,7 +14,7 @@ import torch
 from gymnasium import spaces
 from stable_baselines3.common.distributions import DiagGaussianDistribution
 from stable_baselines3.common.policies import ActorCriticPolicy
-from stable_baselines3.common.torch_layers import FlattenExtractor
+from stable_baselines3.common.torch_layers import FlattenExtractor, MlpExtractor
 from stable_baselines3.common.type_aliases import Schedule
 from torch import nn
 
@@ -93,9 +93,7 @@ class RMP2Policy(ActorCriticPolicy):
         if not isinstance(net_arch, dict) or net_arch.get("pi", []) != [] or "vf" not in net_arch:
             raise ValueError(f"net_arch must be dict(pi=[], vf=[hidden sizes]) for RMP2Policy, got {net_arch!r}")
         self.graph_class, self.graph_kwargs = resolve_graph(observation_space, graph, graph_class, graph_kwargs)
-        # A plain attribute until _build (nn.Module forbids submodules before Module.__init__).
-        features = value_features_module(value_features, getattr(observation_space, "task_spec", None))
-        self.__dict__["_pending_value_features"] = features
+        self.value_features = value_features  # read by _build, which super().__init__ calls
         super().__init__(
             observation_space,
             action_space,
@@ -106,7 +104,6 @@ class RMP2Policy(ActorCriticPolicy):
             ortho_init=ortho_init,
             **kwargs,
         )
-        self.value_features = value_features
 
     def _build(self, lr_schedule: Schedule) -> None:
         """SB3's ``_build`` with the RMP² graph as ``action_net`` and no re-initialisation of it."""
@@ -123,10 +120,12 @@ class RMP2Policy(ActorCriticPolicy):
             )
         assert isinstance(self.action_dist, DiagGaussianDistribution)
         self._build_mlp_extractor()
-        features = self.__dict__.pop("_pending_value_features", None)
+        features = value_features_module(self.value_features, getattr(self.observation_space, "task_spec", None))
         if features is not None:
-            self.mlp_extractor.value_net = self._value_net_on(features)
-            self.mlp_extractor.latent_dim_vf = self.net_arch["vf"][-1] if self.net_arch["vf"] else features.size
+            # SB3's value MLP, built for the features' width instead of the observation's.
+            on_features = MlpExtractor(features.size, dict(pi=[], vf=self.net_arch["vf"]), self.activation_fn, self.device)
+            self.mlp_extractor.value_net = nn.Sequential(features, on_features.value_net)
+            self.mlp_extractor.latent_dim_vf = on_features.latent_dim_vf
         self.action_net = graph  # the Gaussian mean: latent_pi is the flattened observation
         log_std = self.log_std_init - math.log(graph.action_scale)
         self.log_std = nn.Parameter(torch.full((graph.action_size,), log_std), requires_grad=True)
@@ -136,15 +135,6 @@ class RMP2Policy(ActorCriticPolicy):
             self.mlp_extractor.value_net.apply(lambda module: self.init_weights(module, gain=math.sqrt(2)))
             self.value_net.apply(lambda module: self.init_weights(module, gain=1.0))
         self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
-
-    def _value_net_on(self, features: nn.Module) -> nn.Sequential:
-        """The value net's hidden layers (``net_arch["vf"]``) reading ``features(observation)``."""
-        layers: list[nn.Module] = [features]
-        width = features.size
-        for size in self.net_arch["vf"]:
-            layers += [nn.Linear(width, size), self.activation_fn()]
-            width = size
-        return nn.Sequential(*layers).to(self.device)
 
     @property
     def graph(self) -> RMPGraph:
