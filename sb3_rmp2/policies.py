@@ -61,7 +61,7 @@ class RMP2Policy(ActorCriticPolicy):
     :param ortho_init: orthogonal initialisation of the value net.
     :param value_features: what the value net reads: ``"observation"`` (the flattened observation,
         the paper's critic) or ``"relative"`` (goal- and obstacle-relative features of a point
-        robot, :class:`sb3_rmp2.value_features.RelativeValueFeatures`: less noisy advantages).
+        robot, :class:`sb3_rmp2.value_features.RelativeValueFeatures`: a better value fit).
     :param kwargs: the remaining arguments of ``ActorCriticPolicy`` (optimizer, ...).
     """
 

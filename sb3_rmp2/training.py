@@ -29,6 +29,7 @@ from sb3_rmp2.run_directory import (
     prepare_run_directory,
     run_directory,
 )
+from sb3_rmp2.value_features import VALUE_FEATURES
 
 __all__ = [
     "ALGORITHMS",
@@ -178,8 +179,8 @@ class TrainConfig:
         default="observation",
         metadata={
             "help": "what RMP2Policy's value function reads: observation (the raw observation, the paper's critic) or "
-            "relative (goal- and obstacle-relative features, point reach only: less noisy advantages)",
-            "choices": ("observation", "relative"),
+            "relative (goal- and obstacle-relative features, point reach only: a better value fit)",
+            "choices": VALUE_FEATURES,
         },
     )
     gamma: float = field(default=0.99, metadata={"help": "discount factor"})

@@ -3,8 +3,9 @@
 The return of a reaching episode is mostly a function of where the robot is relative to its goal
 and to its obstacles; the raw observation gives absolute positions, from which a tanh MLP has to
 learn differences and norms. :class:`RelativeValueFeatures` hands it those directly. The actor
-(the RMP² graph) is untouched: these features only change the advantage estimates, and through
-them the policy gradient's noise (docs/learning.md).
+(the RMP² graph) is untouched: these features only change the value fit and through it the
+advantage estimates (docs/learning.md, section 3: the fit and the return improved, the measured
+gradient signal-to-noise did not change).
 """
 
 from __future__ import annotations
