@@ -5,7 +5,7 @@ the mean return of the PD controller on the training distribution with its accel
 saturated at 10 m/s² (the learned goal RMP's soft bound) or 50 (the action bound), with and
 without the Gaussian exploration noise of the paper's RMP² policy (std 1 m/s²). The controller
 ignores obstacles and the collision penalty is off: this is the return of reaching alone, the
-scale on which docs/learning.md reads the paper's -37.90 (a policy as fast as PD(4, 4)).
+scale on which docs/learning.md reads the paper's -37.90 (between PD(4, 4) and PD(9, 6)).
 """
 
 from __future__ import annotations
