@@ -60,8 +60,8 @@ class RMP2Policy(ActorCriticPolicy):
         run: 0.0); stored as ``log_std_init - log(graph.action_scale)`` in action units.
     :param ortho_init: orthogonal initialisation of the value net.
     :param value_features: what the value net reads: ``"observation"`` (the flattened observation,
-        the paper's critic) or ``"relative"`` (goal- and obstacle-relative features of a point
-        robot, :class:`sb3_rmp2.value_features.RelativeValueFeatures`: a better value fit).
+        the paper's critic) or ``"relative"`` (goal- and obstacle-relative features of the point
+        robot or the planar arm, :mod:`sb3_rmp2.value_features`: a better value fit).
     :param kwargs: the remaining arguments of ``ActorCriticPolicy`` (optimizer, ...).
     """
 

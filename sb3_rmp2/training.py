@@ -179,7 +179,7 @@ class TrainConfig:
         default="observation",
         metadata={
             "help": "what RMP2Policy's value function reads: observation (the raw observation, the paper's critic) or "
-            "relative (goal- and obstacle-relative features, point reach only: a better value fit)",
+            "relative (goal- and obstacle-relative features; the arm's through its forward kinematics: a better value fit)",
             "choices": VALUE_FEATURES,
         },
     )

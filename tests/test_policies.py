@@ -302,7 +302,8 @@ def test_rmp_graph_build_is_abstract_and_nn_module_compile_is_not_shadowed():
 
 
 def test_relative_value_features_feed_the_critic_and_survive_save_load(tmp_path):
-    from sb3_rmp2.value_features import RelativeValueFeatures
+    from sb3_rmp2.envs.spec import PandaSpec
+    from sb3_rmp2.value_features import ArmRelativeValueFeatures, RelativeValueFeatures, value_features_module
 
     model = PPO("RMP2Policy", ENV_ID, seed=0, policy_kwargs=dict(value_features="relative"), **SMALL[PPO])
     assert isinstance(model.policy.mlp_extractor.value_net[0], RelativeValueFeatures)
@@ -313,8 +314,10 @@ def test_relative_value_features_feed_the_critic_and_survive_save_load(tmp_path)
     loaded = PPO.load(tmp_path / "model.zip")
     assert loaded.policy.value_features == "relative"
     torch.testing.assert_close(loaded.policy.predict_values(obs), values)
-    with pytest.raises(ValueError, match="needs a point robot"):
-        PPO("RMP2Policy", "sb3_rmp2/PlanarArmReach-v0", policy_kwargs=dict(value_features="relative"), **SMALL[PPO])
+    arm = PPO("RMP2Policy", "sb3_rmp2/PlanarArmReach-v0", policy_kwargs=dict(value_features="relative"), **SMALL[PPO])
+    assert isinstance(arm.policy.mlp_extractor.value_net[0], ArmRelativeValueFeatures)
+    with pytest.raises(ValueError, match="value_features='relative' is built for"):
+        value_features_module("relative", PandaSpec())
 
 
 def test_relative_value_features_are_the_offsets_and_clearances():
@@ -327,3 +330,32 @@ def test_relative_value_features_are_the_offsets_and_clearances():
     torch.testing.assert_close(features[:6], torch.tensor([-3.0, -4.0, 5.0, 0.0, -1.0, -0.8]))  # e, |e|, xd, -xd.e/|e|
     torch.testing.assert_close(features[6:10], torch.tensor([0.0, 3.0, 2.0, 1.0]))  # o - x, |o - x| - r, present
     assert torch.equal(features[10:], torch.zeros(8))  # empty slots
+
+
+def test_arm_relative_value_features_follow_the_forward_kinematics():
+    from sb3_rmp2.envs.spec import PlanarArmSpec
+    from sb3_rmp2.value_features import ArmRelativeValueFeatures
+
+    spec = PlanarArmSpec()  # 3 links of 0.25 m
+    # q = (0, pi/2, 0): joints (0.25, 0), (0.25, 0.25), end effector (0.25, 0.5); qd = (1, 0, 0) turns
+    # the whole arm about the base at 1 rad/s: the end effector moves at (-0.5, 0.25). Goal (0.25, 1.0);
+    # one obstacle at (1.0, 0.0) of radius 0.5, nearest arm point (0.25, 0): clearance 0.25.
+    q, qd, goal = [0.0, math.pi / 2, 0.0], [1.0, 0.0, 0.0], [0.25, 1.0]
+    obstacles = [1.0, 0.0, 0.5, 0.0, 0.0, -1.0, 0.0, 0.0, -1.0]
+    observation = torch.tensor([q + qd + goal + obstacles], dtype=torch.float64)
+    module = ArmRelativeValueFeatures(spec).to(torch.float64)
+    features = module(observation)[0]
+    assert features.shape == (module.size,) == (27,)
+    expected_goal = [0.0, -0.5, 0.5, -0.5, 0.25, 0.25]  # e, |e|, ee velocity, -v.e/|e|
+    torch.testing.assert_close(features[:6], torch.tensor(expected_goal, dtype=torch.float64))
+    torch.testing.assert_close(features[6:9], torch.sin(torch.tensor(q, dtype=torch.float64)))
+    torch.testing.assert_close(features[9:12], torch.cos(torch.tensor(q, dtype=torch.float64)))
+    torch.testing.assert_close(features[12:15], torch.tensor(qd, dtype=torch.float64))
+    torch.testing.assert_close(features[15:19], torch.tensor([0.75, -0.5, 0.25, 1.0], dtype=torch.float64))
+    assert torch.equal(features[19:], torch.zeros(8, dtype=torch.float64))  # empty slots
+    # The velocity is the forward kinematics' derivative along qd.
+    step = 1e-6
+    moved = observation.clone()
+    moved[0, :3] += step * torch.tensor(qd, dtype=torch.float64)
+    finite_difference = (module(moved)[0, :2] - features[:2]) / step
+    torch.testing.assert_close(finite_difference, features[3:5], atol=1e-5, rtol=0)
