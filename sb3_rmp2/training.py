@@ -355,14 +355,6 @@ def train_run(config: TrainConfig, seed: int) -> dict[str, Any]:
     """Train one seed (or resume it), save, evaluate and plot; return a summary."""
     import torch
 
-    from sb3_rmp2.callbacks import (
-        AtomicCheckpointCallback,
-        CollisionStatsCallback,
-        EvaluationHistoryCallback,
-        atomic_save,
-        atomic_write_json,
-    )
-
     if config.workers > 1:
         torch.set_num_threads(1)
     directory = run_directory(config.out, config.name, seed)
@@ -372,6 +364,26 @@ def train_run(config: TrainConfig, seed: int) -> dict[str, Any]:
         # Before the env opens new monitor files: drop what was logged after the checkpoint.
         keep_logged_iterations_up_to(directory, resumed_state)
     env = make_env(config, seed, monitor_directory=directory)
+    # Closed whatever happens: a PyBullet env holds a physics server per robot, and runs that
+    # share a process (--workers 1, or a pool worker's next seed) piled them up (docs/training.md).
+    try:
+        return _train_and_evaluate(config, seed, env, directory, checkpoint, resumed_state)
+    finally:
+        env.close()
+
+
+def _train_and_evaluate(
+    config: TrainConfig, seed: int, env, directory: Path, checkpoint: Path | None, resumed_state: dict[str, Any]
+) -> dict[str, Any]:
+    """The body of :func:`train_run` on an open ``env``: build or resume the model, learn, save, evaluate."""
+    from sb3_rmp2.callbacks import (
+        AtomicCheckpointCallback,
+        CollisionStatsCallback,
+        EvaluationHistoryCallback,
+        atomic_save,
+        atomic_write_json,
+    )
+
     if checkpoint is not None:
         model = load_checkpoint(algorithm_class(config.algorithm), checkpoint, env, config.device)
         model.set_logger(make_logger(directory))
