@@ -365,7 +365,7 @@ def train_run(config: TrainConfig, seed: int) -> dict[str, Any]:
         keep_logged_iterations_up_to(directory, resumed_state)
     env = make_env(config, seed, monitor_directory=directory)
     # Closed whatever happens: a PyBullet env holds a physics server per robot, and runs that
-    # share a process (--workers 1, or a pool worker's next seed) piled them up (docs/training.md).
+    # share a process (--workers 1, or a pool worker's next seed) piled them up (docs/results.md, the Panda).
     try:
         return _train_and_evaluate(config, seed, env, directory, checkpoint, resumed_state)
     finally:

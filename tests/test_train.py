@@ -106,6 +106,38 @@ def test_a_killed_run_resumes_with_each_iteration_logged_once(tmp_path, monkeypa
     assert summary["training_episodes"] == 4 * 4
 
 
+@pytest.mark.parametrize("fails", [False, True])
+def test_a_run_closes_its_training_env_when_it_ends_or_fails(tmp_path, monkeypatch, fails):
+    # Runs that share a process (--workers 1) kept every earlier run's envs open: on the Panda,
+    # PyBullet servers, +350 MB a run (docs/training.md).
+    opened = []
+    real_make_env = training.make_env
+
+    def recording_make_env(*args, **kwargs):
+        env = real_make_env(*args, **kwargs)
+        real_close, env.closed_by_run = env.close, False
+
+        def close():
+            env.closed_by_run = True
+            real_close()
+
+        env.close = close
+        opened.append(env)
+        return env
+
+    def broken_learn(*args, **kwargs):
+        raise RuntimeError("training broke")
+
+    monkeypatch.setattr(training, "make_env", recording_make_env)
+    if fails:
+        monkeypatch.setattr(NPG, "learn", broken_learn)
+        with pytest.raises(RuntimeError, match="training broke"):
+            cli.main(["train", "--iterations", "1", "--out", str(tmp_path), *TINY])
+    else:
+        cli.main(["train", "--iterations", "1", "--seeds", "0", "1", "--out", str(tmp_path), *TINY])
+    assert len(opened) == (1 if fails else 2) and all(env.closed_by_run for env in opened)
+
+
 def test_runs_write_what_rl_zoo_plots_read(tmp_path):
     """``rl_zoo3.plots.all_plots`` reads evaluations.npz through the zoo-style links, ``plot_train``
     the monitors (``load_results``)."""
