@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from sb3_rmp2.bench import solver, vec_env
@@ -50,3 +51,25 @@ def test_pd_reference_prints_returns_that_improve_with_the_gain(capsys):
     assert stiff[(10.0, 0.0)] > soft[(10.0, 0.0)]  # a stiffer PD reaches sooner: less distance summed
     with pytest.raises(SystemExit):
         pd_reference.main(["--gains", "1"])
+
+
+def test_return_noise_splits_start_state_returns_by_their_source(tmp_path, capsys):
+    from sb3_rmp2 import cli
+    from sb3_rmp2.bench import return_noise
+
+    assert return_noise.split_variance(np.array([[1.0, 3.0], [5.0, 7.0]])) == (4.0, 2.0)
+    args = ["--iterations", "1", "--n-envs", "4", "--eval-episodes", "2", "--no-progress-bar"]
+    cli.main(["train", "--env", "sb3_rmp2/PlanarArmReach-v0", *args, "--out", str(tmp_path / "arm")])
+    penalty_free = ["--env-kwargs", '{"collision_penalty": 0}', "--out", str(tmp_path / "free")]
+    cli.main(["train", "--env", "sb3_rmp2/PlanarArmReach-v0", *args, *penalty_free])
+    arm, free = return_noise.main(
+        [str(tmp_path / "arm" / "npg-rmp2-seed0"), str(tmp_path / "free" / "npg-rmp2-seed0"), "--tasks", "3", "--repeats", "2"]
+    )
+    assert "EV ceiling" in capsys.readouterr().out
+    for result in (arm, free):
+        assert 0.0 <= result.ceiling <= 1.0 and 0.0 <= result.distance_ceiling <= 1.0
+        assert result.within_variance > 0  # the stochastic policy's repeats differ
+    # Without a penalty the return is its distance part: the two ceilings agree and nothing "collided".
+    assert free.collided_share == 0.0 and free.distance_ceiling == pytest.approx(free.ceiling)
+    with pytest.raises(FileNotFoundError, match="not a finished run directory"):
+        return_noise.return_noise(tmp_path / "missing")
