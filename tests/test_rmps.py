@@ -45,11 +45,12 @@ def test_barrier_is_diagonal_over_independent_distances():
     assert_symmetric_psd(M)
 
 
+@pytest.mark.parametrize("lookahead", [0.0, 0.1])
 @pytest.mark.parametrize("dtype", [torch.float32, f64])
-def test_barrier_finite_at_edge_cases(dtype):
+def test_barrier_finite_at_edge_cases(dtype, lookahead):
     z = torch.tensor([[0.0], [-0.5], [-5.0], [1e-30], [0.3], [0.3], [0.3]], dtype=dtype)
     zd = torch.tensor([[-1.0], [0.0], [2.0], [-1.0], [1e30], [-1e30], [-math.inf]], dtype=dtype)
-    barrier = CollisionBarrier()
+    barrier = CollisionBarrier(lookahead=lookahead)
     M, f = barrier(z, zd)
     assert torch.isfinite(M).all() and torch.isfinite(f).all()
     assert (M <= barrier.max_metric).all() and (M > 0).all()
@@ -65,6 +66,28 @@ def test_barrier_clips_metric_near_contact():
 def test_barrier_rejects_bad_constants():
     with pytest.raises(ValueError, match="epsilon"):
         CollisionBarrier(epsilon=0.0)
+    with pytest.raises(ValueError, match=r"lookahead=-0\.1"):
+        CollisionBarrier(lookahead=-0.1)
+
+
+def test_barrier_with_lookahead_reads_the_clearance_left_after_it_when_approaching():
+    paper, ahead = CollisionBarrier(), CollisionBarrier(lookahead=0.1)
+    approaching = torch.tensor([[-2.0]], dtype=f64)
+    # 0.5 m away at 2 m/s towards the obstacle: as the paper's barrier 0.3 m away.
+    got_ahead, got_paper = (
+        ahead(torch.tensor([[0.5]], dtype=f64), approaching),
+        paper(torch.tensor([[0.3]], dtype=f64), approaching),
+    )
+    for got, want in zip(got_ahead, got_paper, strict=True):
+        torch.testing.assert_close(got, want, rtol=1e-12, atol=0)
+    # Leaving or at rest: the paper's barrier.
+    for zd in (0.0, 1.5):
+        z, rate = torch.tensor([[0.5]], dtype=f64), torch.tensor([[zd]], dtype=f64)
+        for got, want in zip(ahead(z, rate), paper(z, rate), strict=True):
+            assert torch.equal(got, want)
+    # Approaching faster than the clearance allows in one lookahead: the strongest push it has.
+    M, f = ahead(torch.tensor([[0.5]], dtype=f64), torch.tensor([[-11.0]], dtype=f64))
+    assert M.item() == ahead.max_metric and f.item() > 0
 
 
 def test_damping_values():

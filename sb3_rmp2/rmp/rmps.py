@@ -46,12 +46,20 @@ class CollisionBarrier(nn.Module):
     the strongest push out, never NaN), ``zd`` to ``[-max_speed, max_speed]``, and the outputs to
     ``M <= max_metric`` and ``|a| <= max_acceleration``.
 
+    With ``lookahead = h > 0`` the formulas read the clearance left after ``h`` seconds at the
+    current approach speed, ``z + h min(0, zd)``, instead of ``z``: the barrier acts as if the
+    obstacle were that much nearer. In a discrete-time env (explicit Euler, ``x' = x + xd dt``) an
+    action changes the position only one step later, so a robot at 11 m/s with a 0.1 s step is
+    past a continuous-time barrier before it brakes (docs/learning.md); ``h = dt`` brakes a step
+    earlier. ``h = 0`` (the default) is the paper's barrier, to the last bit.
+
     :param epsilon: metric floor (paper: 0.2).
     :param alpha: potential gain (paper: 1e-5, which gives the ``4e-5`` of the formula).
     :param min_distance: smallest distance used in the formulas.
     :param max_speed: largest approach or leave speed used in the formulas.
     :param max_metric: clip value of ``M``.
     :param max_acceleration: clip value of ``|a|``.
+    :param lookahead: seconds of approach at the current speed the barrier anticipates (>= 0).
     """
 
     def __init__(
@@ -62,13 +70,15 @@ class CollisionBarrier(nn.Module):
         max_speed: float = 1e3,
         max_metric: float = 1e10,
         max_acceleration: float = 1e10,
+        lookahead: float = 0.0,
     ) -> None:
         super().__init__()
-        if epsilon <= 0 or alpha < 0 or min_distance <= 0 or max_speed <= 0:
+        if epsilon <= 0 or alpha < 0 or min_distance <= 0 or max_speed <= 0 or not lookahead >= 0:
             raise ValueError(
-                "CollisionBarrier needs epsilon > 0, alpha >= 0, min_distance > 0 and max_speed > 0, got "
-                f"epsilon={epsilon}, alpha={alpha}, min_distance={min_distance}, max_speed={max_speed}"
+                "CollisionBarrier needs epsilon > 0, alpha >= 0, min_distance > 0, max_speed > 0 and lookahead >= 0, got "
+                f"epsilon={epsilon}, alpha={alpha}, min_distance={min_distance}, max_speed={max_speed}, lookahead={lookahead}"
             )
+        self.lookahead = lookahead
         self.epsilon = epsilon
         self.alpha = alpha
         self.min_distance = min_distance
@@ -78,9 +88,9 @@ class CollisionBarrier(nn.Module):
 
     def forward(self, z: torch.Tensor, zd: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """:param z: distances ``(B, m)``. :param zd: their rates ``(B, m)``. :return: ``M (B, m, m)``, ``f (B, m)``."""
-        distance = z.clamp(min=self.min_distance)
         speed = zd.clamp(-self.max_speed, self.max_speed)
         approach = speed.clamp(max=0.0)  # min(0, zd)
+        distance = (z + self.lookahead * approach if self.lookahead else z).clamp(min=self.min_distance)
         gain = self.epsilon + approach * speed  # epsilon + min(0, zd) zd
         metric_gain = self.epsilon + 2.0 * approach * speed  # >= epsilon > 0
         metric = (metric_gain / distance**4).clamp(max=self.max_metric)
