@@ -44,13 +44,22 @@ JSON_OPTIONS = ("env_kwargs", "graph_kwargs", "algorithm_kwargs")
 
 
 def evaluate_command(
-    model_path: Path, episodes: int, seed: int, algorithm: str | None = None, json_path: Path | None = None
+    model_path: Path,
+    episodes: int,
+    seed: int,
+    algorithm: str | None = None,
+    json_path: Path | None = None,
+    barrier_lookahead: float | None = None,
 ) -> dict[str, Any]:
     """Evaluate a saved model on its run's task distributions; print the summary ``train`` prints,
-    and write the results as JSON to ``json_path`` if given."""
+    and write the results as JSON to ``json_path`` if given. ``barrier_lookahead`` replaces the
+    ``lookahead`` of every :class:`CollisionBarrier` of an RMP² model's graph: the hand-specified
+    part of the policy changes without retraining."""
     from sb3_rmp2.callbacks import atomic_write_json
 
     model = load_run_model(model_path, algorithm)
+    if barrier_lookahead is not None:
+        set_barrier_lookahead(model.policy, barrier_lookahead)
     suite = saved_run_evaluation_suite(model_path)
     if not suite:
         raise ValueError(f"{model_path} was not trained on an sb3_rmp2 task: there is nothing to evaluate it on")
@@ -61,6 +70,20 @@ def evaluate_command(
         atomic_write_json(results, json_path)
         print(f"wrote {json_path}")
     return results
+
+
+def set_barrier_lookahead(policy, lookahead: float) -> int:
+    """Set ``lookahead`` (seconds, >= 0) on every :class:`CollisionBarrier` in ``policy``; return how many."""
+    from sb3_rmp2 import CollisionBarrier
+
+    if not lookahead >= 0:
+        raise ValueError(f"--barrier-lookahead must be >= 0 seconds, got {lookahead}")
+    barriers = [module for module in policy.modules() if isinstance(module, CollisionBarrier)]
+    if not barriers:
+        raise ValueError("--barrier-lookahead needs an RMP² model: this policy has no CollisionBarrier")
+    for barrier in barriers:
+        barrier.lookahead = lookahead
+    return len(barriers)
 
 
 def plot_command(
@@ -146,6 +169,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="the model's algorithm; only for models without a config.json beside them (default: from config.json)",
     )
     evaluate.add_argument("--json", type=Path, default=None, help="also write the results to this JSON file (default: none)")
+    evaluate.add_argument(
+        "--barrier-lookahead",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="evaluate with the RMP² graph's collision barriers anticipating this many seconds of approach "
+        "(CollisionBarrier lookahead; 0 is the paper's barrier; default: as trained)",
+    )
     plot = commands.add_parser("plot", help="plot learning curves from saved runs")
     plot.add_argument("directories", type=Path, nargs="+", help="run directories, or folders of runs")
     plot.add_argument(
@@ -197,7 +228,12 @@ def main(argv: list[str] | None = None) -> Any:
     try:
         if arguments.command == "evaluate":
             return evaluate_command(
-                arguments.model, arguments.eval_episodes, arguments.seed, arguments.algorithm, arguments.json
+                arguments.model,
+                arguments.eval_episodes,
+                arguments.seed,
+                arguments.algorithm,
+                arguments.json,
+                arguments.barrier_lookahead,
             )
         if arguments.command == "plot":
             return plot_command(arguments.directories, arguments.out, arguments.metrics, arguments.best_so_far)

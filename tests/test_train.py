@@ -252,6 +252,24 @@ def test_evaluate_prints_the_summary_and_writes_json_only_when_asked(tmp_path, c
     assert set(json.loads((tmp_path / "eval.json").read_text())) == {"train", "ood"}
 
 
+def test_evaluate_can_swap_the_barrier_lookahead_of_an_rmp2_model_only(tmp_path, capsys):
+    from sb3_rmp2 import CollisionBarrier
+
+    cli.main(["train", "--iterations", "1", "--out", str(tmp_path), *TINY])
+    cli.main(["train", "--iterations", "1", "--policy", "nn", "--out", str(tmp_path), *TINY])
+    rmp2, nn = (tmp_path / f"npg-{policy}-seed0" / "model.zip" for policy in ("rmp2", "nn"))
+    results = cli.main(["evaluate", str(rmp2), "--eval-episodes", "2", "--barrier-lookahead", "0.1"])
+    assert set(results) == {"train", "ood"}
+    model = NPG.load(rmp2)
+    assert cli.set_barrier_lookahead(model.policy, 0.1) == 1
+    assert [m.lookahead for m in model.policy.modules() if isinstance(m, CollisionBarrier)] == [0.1]
+    capsys.readouterr()
+    for model_path, lookahead, message in ((nn, "0.1", "needs an RMP² model"), (rmp2, "-1", "must be >= 0 seconds")):
+        with pytest.raises(SystemExit):
+            cli.main(["evaluate", str(model_path), "--barrier-lookahead", lookahead])
+        assert message in capsys.readouterr().err
+
+
 def test_ctrl_c_saves_a_checkpoint(tmp_path, monkeypatch):
     def interrupted_learn(self, total_timesteps, callback=None, **kwargs):
         self._setup_learn(total_timesteps, callback)
