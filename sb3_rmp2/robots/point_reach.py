@@ -20,7 +20,14 @@ from sb3_rmp2.rmp.taskmaps import distance_to_circles
 from sb3_rmp2.robots.reaching import ReachingGraph
 from sb3_rmp2.robots.registry import Robot, register_robot
 
-__all__ = ["BARRIER_LAYOUTS", "POINT_REACH_GRAPHS", "TUNED_ATTRACTOR", "PointReachGraph", "point_robot_graph"]
+__all__ = [
+    "BARRIER_LAYOUTS",
+    "FAST_POLICY_BARRIER",
+    "POINT_REACH_GRAPHS",
+    "TUNED_ATTRACTOR",
+    "PointReachGraph",
+    "point_robot_graph",
+]
 
 
 BARRIER_LAYOUTS = ("joint", "per_obstacle")
@@ -76,19 +83,26 @@ so ``k dt^2 = 0.25`` and ``d dt = 1`` keep the discrete-time loop well damped; f
 pull saturates at ``gain`` (the action bound) and the speed at ``gain / eta = 10`` m/s. The default
 attractor (``gain=1``) crawls; its stiffer variants (gain 20–40 with ``w_u = 10``) orbit the goal."""
 
+FAST_POLICY_BARRIER = dict(epsilon=1.0, max_acceleration=100.0, lookahead=0.05)
+"""The barrier of the point robot's fast graphs (residual, attractor): metric floor ``epsilon = 1``
+(paper: 0.2) and accelerations capped at 100 m/s² against chattering between overlapping
+obstacles, and a lookahead of half a control step (0.05 s): an action changes the position only a
+step later, so a robot at 10 m/s is 1 m further before it brakes. A whole step (0.1 s) stiffened
+the chattering in tight pockets (docs/learning.md, section 4)."""
+
 POINT_REACH_GRAPHS: dict[str, dict] = {
     "paper": {},
     "learned": dict(goal_rmp_kwargs=dict(inputs="offset", metric_offset=1.0, zero_at_goal=True)),
     "residual": dict(
         goal_rmp="residual",
         goal_rmp_kwargs=dict(max_acceleration=50.0, prior_kwargs=TUNED_ATTRACTOR),
-        barrier_kwargs=dict(epsilon=1.0, max_acceleration=100.0),
+        barrier_kwargs=FAST_POLICY_BARRIER,
         damping_kwargs=dict(mass=1.0),
     ),
     "attractor": dict(
         goal_rmp="attractor",
         goal_rmp_kwargs=TUNED_ATTRACTOR,
-        barrier_kwargs=dict(epsilon=1.0, max_acceleration=100.0),
+        barrier_kwargs=FAST_POLICY_BARRIER,
         damping_kwargs=dict(mass=1.0),
     ),
 }
@@ -98,10 +112,10 @@ same class re-parameterised to learn (docs/learning.md): the goal RMP reads ``[x
 metric starts near ``I`` (``metric_offset=1``) and the goal at rest is an equilibrium
 (``zero_at_goal``); the paper's barriers and damping. ``"residual"``: a
 learned residual on :data:`TUNED_ATTRACTOR` (:class:`ResidualGoalRMP`, residual accelerations up to
-the action bound), with barriers of metric floor ``epsilon = 1`` and accelerations capped at 100
-m/s², and damping of mass 1: a fast prior collided in 6 of 400 out-of-distribution episodes with
-the paper's barrier and damping (chattering between overlapping obstacles at 0.1 s steps), none
-with these (docs/learning.md). ``"attractor"``: the same graph without learning."""
+the action bound), with :data:`FAST_POLICY_BARRIER` and damping of mass 1: a fast prior collided
+in 6 of 400 out-of-distribution episodes with the paper's barrier and damping (chattering between
+overlapping obstacles at 0.1 s steps), none with these (docs/learning.md). ``"attractor"``: the
+same graph without learning."""
 
 
 class PointReachGraph(ReachingGraph):
