@@ -75,11 +75,12 @@ class ArmRelativeValueFeatures(nn.Module):
     Per sample: :func:`goal_features` of the end effector (its offset to the goal, whose norm is
     the env's per-step cost, its velocity ``J(q) qd``, its speed towards the goal), ``sin q`` and
     ``cos q`` (n each; the observation's angles wrap), ``qd`` (n), and per obstacle slot
-    ``o_k - x_ee`` (2), the smallest distance of the arm's control points (the joints and
-    ``fractions`` along each link) to its surface and a presence flag (all zero for an empty slot).
+    ``o_k - x_ee`` (2), the smallest distance of the arm's control points (``fractions`` along each
+    link) to its surface and a presence flag (all zero for an empty slot).
 
     :param spec: the arm's observation layout.
-    :param fractions: control points along each link for the clearance (0: its joint, 1: its end).
+    :param fractions: control points along each link for the clearance (0: its joint, 1: its end,
+        which is the next joint).
     """
 
     def __init__(self, spec: PlanarArmSpec, fractions: tuple[float, ...] = (0.25, 0.5, 0.75, 1.0)) -> None:
@@ -104,7 +105,8 @@ class ArmRelativeValueFeatures(nn.Module):
         angles, angle_rates = torch.cumsum(q, dim=1), torch.cumsum(qd, dim=1)
         link_velocity = (lengths * angle_rates).unsqueeze(-1) * torch.stack((-torch.sin(angles), torch.cos(angles)), dim=-1)
         end_effector_velocity = link_velocity.sum(dim=1)
-        points = torch.cat([joints[:, 1:], planar_arm_link_points(joints, self.fractions.to(observation.dtype))], dim=1)
+        # Fraction 1 of each link is its end joint, so these points include the joints.
+        points = planar_arm_link_points(joints, self.fractions.to(observation.dtype))  # (B, n * P, 2)
         centers, radii = spec.obstacle_centers(observation), spec.obstacle_radii(observation)
         present = (radii > 0).to(observation.dtype).unsqueeze(-1)  # (B, K, 1)
         to_points = points.unsqueeze(1) - centers.unsqueeze(2)  # (B, K, P, 2)
