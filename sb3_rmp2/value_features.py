@@ -37,6 +37,16 @@ def goal_features(position: torch.Tensor, velocity: torch.Tensor, goal: torch.Te
     return torch.cat([offset, distance, velocity, approach], dim=1)
 
 
+def obstacle_features(to_obstacle: torch.Tensor, clearance: torch.Tensor, radii: torch.Tensor) -> torch.Tensor:
+    """Per obstacle slot the vector to it, a clearance and a presence flag, zero for empty slots.
+
+    :param to_obstacle: ``(B, K, w)``. :param clearance: ``(B, K, 1)``. :param radii: ``(B, K)``
+        (empty slots: not positive). :return: ``(B, K * (w + 2))``.
+    """
+    present = (radii > 0).to(to_obstacle.dtype).unsqueeze(-1)  # (B, K, 1)
+    return torch.cat([to_obstacle * present, clearance * present, present], dim=-1).flatten(1)
+
+
 class RelativeValueFeatures(nn.Module):
     """Goal- and obstacle-relative features of a point robot's observation.
 
@@ -62,11 +72,10 @@ class RelativeValueFeatures(nn.Module):
         """:param observation: ``(B, spec.size)``. :return: ``(B, self.size)``."""
         spec = self.spec
         position, velocity, goal = (observation[:, part] for part in (spec.configuration, spec.velocity, spec.goal))
-        present = (spec.obstacle_radii(observation) > 0).to(observation.dtype).unsqueeze(-1)  # (B, K, 1)
+        radii = spec.obstacle_radii(observation)
         to_obstacle = spec.obstacle_centers(observation) - position.unsqueeze(1)  # (B, K, w)
-        clearance = to_obstacle.norm(dim=-1, keepdim=True) - spec.obstacle_radii(observation).unsqueeze(-1)
-        per_obstacle = torch.cat([to_obstacle * present, clearance * present, present], dim=-1).flatten(1)
-        return torch.cat([goal_features(position, velocity, goal), per_obstacle], dim=1)
+        clearance = to_obstacle.norm(dim=-1, keepdim=True) - radii.unsqueeze(-1)
+        return torch.cat([goal_features(position, velocity, goal), obstacle_features(to_obstacle, clearance, radii)], dim=1)
 
 
 class ArmRelativeValueFeatures(nn.Module):
@@ -108,11 +117,9 @@ class ArmRelativeValueFeatures(nn.Module):
         # Fraction 1 of each link is its end joint, so these points include the joints.
         points = planar_arm_link_points(joints, self.fractions.to(observation.dtype))  # (B, n * P, 2)
         centers, radii = spec.obstacle_centers(observation), spec.obstacle_radii(observation)
-        present = (radii > 0).to(observation.dtype).unsqueeze(-1)  # (B, K, 1)
         to_points = points.unsqueeze(1) - centers.unsqueeze(2)  # (B, K, P, 2)
         clearance = to_points.norm(dim=-1).amin(dim=-1, keepdim=True) - radii.unsqueeze(-1)  # (B, K, 1)
-        to_obstacle = centers - end_effector.unsqueeze(1)
-        per_obstacle = torch.cat([to_obstacle * present, clearance * present, present], dim=-1).flatten(1)
+        per_obstacle = obstacle_features(centers - end_effector.unsqueeze(1), clearance, radii)
         return torch.cat(
             [goal_features(end_effector, end_effector_velocity, goal), torch.sin(q), torch.cos(q), qd, per_obstacle], dim=1
         )
