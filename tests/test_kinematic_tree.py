@@ -148,7 +148,9 @@ def panda_observations(count: int, seed: int = 0) -> torch.Tensor:
     return torch.as_tensor(np.concatenate([q, qd, goal, obstacles], axis=1))
 
 
-@pytest.mark.parametrize("self_collision_pairs", ["one pair", "default"])
+# Direct on the one-pair graph takes ~55 s whatever the batch (its cost is the leaf coordinates'
+# backward passes): slow, out of CI; test_robot_conformance checks Direct on the smaller robots.
+@pytest.mark.parametrize("self_collision_pairs", [pytest.param("one pair", marks=pytest.mark.slow), "default"])
 def test_every_backend_equals_direct_on_the_panda_graph(panda, self_collision_pairs):
     """Direct (one backward pass per leaf coordinate) against the fast backends; on the default
     graph (126 self-collision distances, ~2 min for Direct here) reverse against forward."""
