@@ -45,7 +45,7 @@ def test_barrier_is_diagonal_over_independent_distances():
     assert_symmetric_psd(M)
 
 
-@pytest.mark.parametrize("lookahead, coast", [(0.0, False), (0.1, False), (0.0, True)])
+@pytest.mark.parametrize("lookahead, coast", [(0.0, False), (0.1, False), (0.0, True), (0.05, True)])
 @pytest.mark.parametrize("dtype", [torch.float32, f64])
 def test_barrier_finite_at_edge_cases(dtype, lookahead, coast):
     z = torch.tensor([[0.0], [-0.5], [-5.0], [1e-30], [0.3], [0.3], [0.3]], dtype=dtype)

@@ -94,7 +94,7 @@ POINT_REACH_GRAPHS: dict[str, dict] = {
     "paper": {},
     "learned": dict(
         goal_rmp_kwargs=dict(inputs="offset", metric_offset=1.0, zero_at_goal=True),
-        barrier_kwargs=dict(coast_when_leaving=True),
+        barrier_kwargs=dict(coast_when_leaving=True, lookahead=FAST_POLICY_BARRIER["lookahead"]),
     ),
     "residual": dict(
         goal_rmp="residual",
@@ -114,7 +114,8 @@ POINT_REACH_GRAPHS: dict[str, dict] = {
 same class re-parameterised to learn (docs/learning.md): the goal RMP reads ``[x - g, xd]``, its
 metric starts near ``I`` (``metric_offset=1``) and the goal at rest is an equilibrium
 (``zero_at_goal``); the paper's damping and barriers, except that a robot leaving an obstacle
-coasts instead of being launched (``coast_when_leaving``; the approach is the paper's). ``"residual"``: a
+coasts instead of being launched (``coast_when_leaving``) and an approaching one is braked for the
+clearance left half a control step later (``lookahead=0.05``; at rest the paper's barrier). ``"residual"``: a
 learned residual on :data:`TUNED_ATTRACTOR` (:class:`ResidualGoalRMP`, residual accelerations up to
 the action bound), with :data:`FAST_POLICY_BARRIER` and damping of mass 1: a fast prior collided
 in 6 of 400 out-of-distribution episodes with the paper's barrier and damping (chattering between
