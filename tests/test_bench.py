@@ -73,3 +73,34 @@ def test_return_noise_splits_start_state_returns_by_their_source(tmp_path, capsy
     assert free.collided_share == 0.0 and free.distance_ceiling == pytest.approx(free.ceiling)
     with pytest.raises(FileNotFoundError, match="not a finished run directory"):
         return_noise.return_noise(tmp_path / "missing")
+
+
+def test_point_reach_failures_sorts_failed_episodes_by_where_they_ended(tmp_path, capsys):
+    from sb3_rmp2 import cli
+    from sb3_rmp2.bench import point_reach_failures as failures
+    from sb3_rmp2.evaluation import Trajectory
+
+    obstacle = dict(centers=np.array([[2.0, 0.0], [0.0, 0.0]]), radii=np.array([1.0, -1.0]))  # one real, one empty slot
+    goal = np.array([4.0, 0.0])
+
+    def ending_at(*final: float) -> Trajectory:
+        return Trajectory(positions=np.array([[0.0, -3.0], final]), goal=goal, **obstacle)
+
+    assert failures.classify_failure(ending_at(3.9, 0.0), tolerance=0.25) is None  # reached
+    behind = failures.classify_failure(ending_at(0.5, 0.0), tolerance=0.25)
+    assert behind.kind == "blocked" and behind.final_distance == pytest.approx(3.5)
+    assert behind.goal_clearance == pytest.approx(1.0) and behind.robot_clearance == pytest.approx(0.5)
+    assert failures.classify_failure(ending_at(4.0, 0.6), tolerance=0.25).kind == "short"
+    assert failures.classify_failure(ending_at(4.0, 2.0), tolerance=0.25).kind == "other"  # clear line, 2 m off
+    assert failures.classify_failure(ending_at(4.0, 2.0), tolerance=0.25, near=3.0).kind == "short"
+
+    cli.main(
+        ["train", "--iterations", "1", "--n-envs", "2", "--eval-episodes", "2", "--no-progress-bar", "--out", str(tmp_path)]
+    )
+    found = failures.main([str(tmp_path / "npg-rmp2-seed0" / "model.zip"), "--episodes", "4"])
+    printed = capsys.readouterr().out
+    assert f"{len(found)} of 4 episodes failed" in printed and "blocked" in printed
+    assert all(failure.kind in failures.FAILURE_KINDS and failure.final_distance > 0.25 for failure in found)
+    with pytest.raises(SystemExit):
+        failures.main([str(tmp_path / "npg-rmp2-seed0" / "model.zip"), "--episodes", "0"])
+    assert "--episodes must be >= 1" in capsys.readouterr().err

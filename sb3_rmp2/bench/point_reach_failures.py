@@ -1,0 +1,135 @@
+"""Where a point-reach policy fails: the failed episodes of its deterministic evaluation, by kind.
+
+``python -m sb3_rmp2.bench.point_reach_failures MODEL.zip [--variant ood] [--episodes 200] [--seed 50000]``
+evaluates the model as ``train.py evaluate`` does (the full collision check) and sorts each
+episode that did not end within the goal tolerance by where it ended:
+
+- ``blocked``: an obstacle crosses the straight line from the final position to the goal (the
+  robot is behind an obstacle: a local minimum of the goal and barrier RMPs, which a goal RMP that
+  reads only ``x - g`` and ``xd`` cannot see);
+- ``short``: the line is clear and the robot ended within ``near`` metres of the goal (stopped
+  or still creeping towards it);
+- ``other``: the line is clear and the robot ended further away.
+
+Printed per kind: the count, and medians of the final distance to the goal, of the goal's
+clearance from the nearest obstacle surface and of the robot's final clearance. docs/learning.md
+(section 6) reads it.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+
+import numpy as np
+
+from sb3_rmp2.evaluation import Trajectory
+
+FAILURE_KINDS = ("blocked", "short", "other")
+
+
+@dataclass(frozen=True)
+class Failure:
+    """One failed episode: its kind and where it ended (metres)."""
+
+    kind: str
+    final_distance: float  # to the goal
+    goal_clearance: float  # goal to the nearest obstacle surface (inf without obstacles)
+    robot_clearance: float  # final position to the nearest obstacle surface
+
+
+def _clearance(point: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> float:
+    """Distance from ``point (2,)`` to the nearest surface of the real obstacles (radius > 0)."""
+    real = radii > 0
+    if not real.any():
+        return float("inf")
+    return float((np.linalg.norm(centers[real] - point, axis=1) - radii[real]).min())
+
+
+def line_is_blocked(start: np.ndarray, end: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> bool:
+    """Whether a real obstacle (radius > 0) intersects the segment ``start (2,)`` → ``end (2,)``."""
+    segment = end - start
+    length_squared = float(segment @ segment)
+    for center, radius in zip(centers, radii, strict=True):
+        if radius <= 0:
+            continue
+        along = 0.0 if length_squared == 0 else float(np.clip((center - start) @ segment / length_squared, 0.0, 1.0))
+        if np.linalg.norm(center - (start + along * segment)) < radius:
+            return True
+    return False
+
+
+def classify_failure(trajectory: Trajectory, tolerance: float, near: float = 1.0) -> Failure | None:
+    """The :class:`Failure` of an episode, or ``None`` if it ended within ``tolerance`` of the goal."""
+    final = trajectory.positions[-1]
+    distance = float(np.linalg.norm(final - trajectory.goal))
+    if distance <= tolerance:
+        return None
+    if line_is_blocked(final, trajectory.goal, trajectory.centers, trajectory.radii):
+        kind = "blocked"
+    else:
+        kind = "short" if distance <= near else "other"
+    return Failure(
+        kind,
+        distance,
+        _clearance(trajectory.goal, trajectory.centers, trajectory.radii),
+        _clearance(final, trajectory.centers, trajectory.radii),
+    )
+
+
+def failures_of(model, variant: str, episodes: int, seed: int, near: float = 1.0) -> tuple[int, list[Failure]]:
+    """Evaluate ``model`` on ``episodes`` point-reach tasks ``variant``; the episode count and the failures."""
+    from sb3_rmp2.envs.point_reach_core import PointReachConfig
+    from sb3_rmp2.evaluation import evaluate_point_reach
+
+    evaluation = evaluate_point_reach(model, variant, episodes, seed, keep_trajectories=episodes)
+    tolerance = PointReachConfig().goal_tolerance
+    failures = [classify_failure(trajectory, tolerance, near) for trajectory in evaluation.trajectories]
+    return evaluation.episodes, [failure for failure in failures if failure is not None]
+
+
+def format_failures(episodes: int, failures: list[Failure]) -> str:
+    """The table printed by :func:`main`."""
+    lines = [
+        f"{len(failures)} of {episodes} episodes failed",
+        "kind     count  final distance  goal clearance  robot clearance (medians, m)",
+    ]
+    for kind in FAILURE_KINDS:
+        mine = [failure for failure in failures if failure.kind == kind]
+        if not mine:
+            lines.append(f"{kind:<8} {0:>5}")
+            continue
+        medians = [
+            float(np.median([getattr(f, name) for f in mine]))
+            for name in ("final_distance", "goal_clearance", "robot_clearance")
+        ]
+        lines.append(f"{kind:<8} {len(mine):>5}  {medians[0]:>14.2f}  {medians[1]:>14.2f}  {medians[2]:>15.2f}")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> list[Failure]:
+    parser = argparse.ArgumentParser(prog="python -m sb3_rmp2.bench.point_reach_failures", description=__doc__.split("\n")[0])
+    parser.add_argument("model", help="a point-reach model.zip (train.py's runs)")
+    parser.add_argument("--variant", default="ood", choices=("train", "ood"), help="evaluation tasks (default: ood)")
+    parser.add_argument("--episodes", type=int, default=200, help="tasks to evaluate (default: 200)")
+    parser.add_argument("--seed", type=int, default=50000, help="the first task's seed (default: 50000, validation tasks)")
+    parser.add_argument(
+        "--near", type=float, default=1.0, help="a clear-line failure within this many metres is 'short' (default: 1)"
+    )
+    arguments = parser.parse_args(argv)
+
+    from sb3_rmp2.training import load_run_model, saved_run_config
+
+    env = (saved_run_config(arguments.model) or {}).get("env", "sb3_rmp2/PointReach-v0")
+    if not env.startswith("sb3_rmp2/PointReach"):
+        parser.error(f"model: needs a point-reach model, {arguments.model} was trained on {env}")
+    if arguments.episodes < 1:
+        parser.error(f"--episodes must be >= 1, got {arguments.episodes}")
+    model = load_run_model(arguments.model)
+    episodes, failures = failures_of(model, arguments.variant, arguments.episodes, arguments.seed, arguments.near)
+    print(format_failures(episodes, failures))
+    return failures
+
+
+if __name__ == "__main__":
+    main()
