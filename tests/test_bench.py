@@ -104,3 +104,13 @@ def test_point_reach_failures_sorts_failed_episodes_by_where_they_ended(tmp_path
     with pytest.raises(SystemExit):
         failures.main([str(tmp_path / "npg-rmp2-seed0" / "model.zip"), "--episodes", "0"])
     assert "--episodes must be >= 1" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        failures.main([])
+    assert "pass either a model.zip or --graph NAME" in capsys.readouterr().err
+
+    # The untrained attractor; without barriers (metric clipped to 0) it drives through obstacles.
+    failures.main(["--graph", "attractor", "--variant", "ood", "--episodes", "8"])
+    assert "collided 0 of 8" in capsys.readouterr().out
+    no_barrier = '{"barrier_kwargs": {"max_metric": 0.0}}'
+    failures.main(["--graph", "attractor", "--graph-kwargs", no_barrier, "--variant", "ood", "--episodes", "8"])
+    assert "collided 0 of 8" not in capsys.readouterr().out

@@ -1,8 +1,11 @@
 """Where a point-reach policy fails: the failed episodes of its deterministic evaluation, by kind.
 
 ``python -m sb3_rmp2.bench.point_reach_failures MODEL.zip [--variant ood] [--episodes 200] [--seed 50000]``
-evaluates the model as ``train.py evaluate`` does (the full collision check) and sorts each
-episode that did not end within the goal tolerance by where it ended:
+evaluates the model as ``train.py evaluate`` does (the full collision check); instead of a model,
+``--graph attractor [--graph-kwargs JSON]`` evaluates an untrained RMP² policy of that named graph
+(train.py's ``--graph``; the JSON's entries replace the named graph's, e.g. its ``barrier_kwargs``).
+It prints the return, success and collisions, and sorts each episode that did not end within the
+goal tolerance by where it ended:
 
 - ``blocked``: an obstacle crosses the straight line from the final position to the goal (the
   robot is behind an obstacle: a local minimum of the goal and barrier RMPs, which a goal RMP that
@@ -23,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sb3_rmp2.evaluation import Trajectory
+from sb3_rmp2.evaluation import Evaluation, Trajectory
 
 FAILURE_KINDS = ("blocked", "short", "other")
 
@@ -77,20 +80,40 @@ def classify_failure(trajectory: Trajectory, tolerance: float, near: float = 1.0
     )
 
 
-def failures_of(model, variant: str, episodes: int, seed: int, near: float = 1.0) -> tuple[int, list[Failure]]:
-    """Evaluate ``model`` on ``episodes`` point-reach tasks ``variant``; the episode count and the failures."""
+def failures_of(model, variant: str, episodes: int, seed: int, near: float = 1.0) -> tuple[Evaluation, list[Failure]]:
+    """Evaluate ``model`` (or a policy) on ``episodes`` point-reach tasks ``variant``: the evaluation and its failures."""
     from sb3_rmp2.envs.point_reach_core import PointReachConfig
     from sb3_rmp2.evaluation import evaluate_point_reach
 
     evaluation = evaluate_point_reach(model, variant, episodes, seed, keep_trajectories=episodes)
     tolerance = PointReachConfig().goal_tolerance
     failures = [classify_failure(trajectory, tolerance, near) for trajectory in evaluation.trajectories]
-    return evaluation.episodes, [failure for failure in failures if failure is not None]
+    return evaluation, [failure for failure in failures if failure is not None]
 
 
-def format_failures(episodes: int, failures: list[Failure]) -> str:
+def untrained_policy(graph: str, graph_kwargs: dict):
+    """A deterministic point-reach RMP² policy of the named ``graph``, ``graph_kwargs`` replacing its entries."""
+    import gymnasium as gym
+
+    import sb3_rmp2  # noqa: F401  (registers the envs)
+    from sb3_rmp2.policies import RMP2Policy
+    from sb3_rmp2.robots.point_reach import POINT_REACH_GRAPHS
+
+    if graph not in POINT_REACH_GRAPHS:
+        raise ValueError(f"--graph must be one of {sorted(POINT_REACH_GRAPHS)}, got {graph!r}")
+    env = gym.make("sb3_rmp2/PointReach-v0")
+    graph_kwargs = {**POINT_REACH_GRAPHS[graph], **graph_kwargs}
+    policy = RMP2Policy(env.observation_space, env.action_space, lambda _: 0.0, graph_kwargs=graph_kwargs)
+    policy.set_training_mode(False)
+    return policy
+
+
+def format_failures(evaluation: Evaluation, failures: list[Failure]) -> str:
     """The table printed by :func:`main`."""
+    episodes = evaluation.episodes
     lines = [
+        f"{evaluation.variant}: return {evaluation.mean_return:.1f}, success {100 * evaluation.success_rate:.2f} %, "
+        f"collided {round(evaluation.collision_rate * episodes)} of {episodes}",
         f"{len(failures)} of {episodes} episodes failed",
         "kind     count  final distance  goal clearance  robot clearance (medians, m)",
     ]
@@ -109,7 +132,9 @@ def format_failures(episodes: int, failures: list[Failure]) -> str:
 
 def main(argv: list[str] | None = None) -> list[Failure]:
     parser = argparse.ArgumentParser(prog="python -m sb3_rmp2.bench.point_reach_failures", description=__doc__.split("\n")[0])
-    parser.add_argument("model", help="a point-reach model.zip (train.py's runs)")
+    parser.add_argument("model", nargs="?", help="a point-reach model.zip (train.py's runs)")
+    parser.add_argument("--graph", help="instead of a model: an untrained policy of this named graph (e.g. attractor)")
+    parser.add_argument("--graph-kwargs", default="{}", help="JSON object replacing the named graph's entries (with --graph)")
     parser.add_argument("--variant", default="ood", choices=("train", "ood"), help="evaluation tasks (default: ood)")
     parser.add_argument("--episodes", type=int, default=200, help="tasks to evaluate (default: 200)")
     parser.add_argument("--seed", type=int, default=50000, help="the first task's seed (default: 50000, validation tasks)")
@@ -118,16 +143,21 @@ def main(argv: list[str] | None = None) -> list[Failure]:
     )
     arguments = parser.parse_args(argv)
 
-    from sb3_rmp2.training import load_run_model, saved_run_config
+    from sb3_rmp2.training import json_object, load_run_model, saved_run_config
 
-    env = (saved_run_config(arguments.model) or {}).get("env", "sb3_rmp2/PointReach-v0")
-    if not env.startswith("sb3_rmp2/PointReach"):
-        parser.error(f"model: needs a point-reach model, {arguments.model} was trained on {env}")
     if arguments.episodes < 1:
         parser.error(f"--episodes must be >= 1, got {arguments.episodes}")
-    model = load_run_model(arguments.model)
-    episodes, failures = failures_of(model, arguments.variant, arguments.episodes, arguments.seed, arguments.near)
-    print(format_failures(episodes, failures))
+    if (arguments.model is None) == (arguments.graph is None):
+        parser.error("pass either a model.zip or --graph NAME")
+    if arguments.graph is not None:
+        model = untrained_policy(arguments.graph, json_object(arguments.graph_kwargs, "--graph-kwargs"))
+    else:
+        env = (saved_run_config(arguments.model) or {}).get("env", "sb3_rmp2/PointReach-v0")
+        if not env.startswith("sb3_rmp2/PointReach"):
+            parser.error(f"model: needs a point-reach model, {arguments.model} was trained on {env}")
+        model = load_run_model(arguments.model)
+    evaluation, failures = failures_of(model, arguments.variant, arguments.episodes, arguments.seed, arguments.near)
+    print(format_failures(evaluation, failures))
     return failures
 
 
