@@ -334,10 +334,11 @@ def test_the_graph_option_picks_the_point_reach_graph(graph, goal_rmp, tmp_path)
     model = training.make_model(config, 0, training.make_env(config, 0), log_directory=tmp_path)
     assert type(model.policy.graph.goal_rmp).__name__ == goal_rmp
     barrier = model.policy.graph.barrier
+    assert barrier.epsilon == 0.2  # the paper's metric floor in every graph
     if graph in ("paper", "learned"):  # the paper's barriers and damping
-        assert barrier.epsilon == 0.2 and model.policy.graph.damping.mass == 0.1
+        assert barrier.max_acceleration == 1e10 and model.policy.graph.damping.mass == 0.1
     else:
-        assert barrier.epsilon == 1.0 and model.policy.graph.damping.mass == 1.0
+        assert barrier.max_acceleration == 100.0 and model.policy.graph.damping.mass == 1.0
     # The learned graph's two changes to the paper's barrier: coasting away, braking half a step early.
     assert barrier.coast_when_leaving is (graph == "learned")
     assert barrier.lookahead == (0.0 if graph == "paper" else 0.05)

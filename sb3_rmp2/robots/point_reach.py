@@ -83,12 +83,15 @@ so ``k dt^2 = 0.25`` and ``d dt = 1`` keep the discrete-time loop well damped; f
 pull saturates at ``gain`` (the action bound) and the speed at ``gain / eta = 10`` m/s. The default
 attractor (``gain=1``) crawls; its stiffer variants (gain 20–40 with ``w_u = 10``) orbit the goal."""
 
-FAST_POLICY_BARRIER = dict(epsilon=1.0, max_acceleration=100.0, lookahead=0.05)
-"""The barrier of the point robot's fast graphs (residual, attractor): metric floor ``epsilon = 1``
-(paper: 0.2) and accelerations capped at 100 m/s² against chattering between overlapping
-obstacles, and a lookahead of half a control step (0.05 s): an action changes the position only a
-step later, so a robot at 10 m/s is 1 m further before it brakes. A whole step (0.1 s) stiffened
-the chattering in tight pockets (docs/learning.md, section 4)."""
+FAST_POLICY_BARRIER = dict(max_acceleration=100.0, lookahead=0.05)
+"""The barrier of the point robot's fast graphs (residual, attractor): the paper's, with its
+accelerations capped at 100 m/s² against chattering between overlapping obstacles, and a
+lookahead of half a control step (0.05 s): an action changes the position only a step later, so a
+robot at 10 m/s is 1 m further before it brakes; a whole step (0.1 s) stiffened the chattering in
+tight pockets. The paper's metric floor ``epsilon = 0.2`` is kept: the floor of 1 this barrier had
+before the lookahead made obstacles sticky (at rest the metric ``epsilon / z^4`` outweighs the
+goal's near a surface, and the robot crept away from it too slowly to reach goals 0.4–0.7 m from
+an obstacle: 3.4 % of tasks in distribution). docs/learning.md, section 4."""
 
 POINT_REACH_GRAPHS: dict[str, dict] = {
     "paper": {},
