@@ -233,9 +233,10 @@ Fisher damping 0.1, TD(0.98) value targets. Its step size ``eta`` bounds the KL 
 PAPER_LEARNED_PRESET = PAPER_PRESET | dict(
     graph="learned", value_features="relative", step_size=0.1 * math.sqrt(2), algorithm_kwargs=RLFAMILY_NPG
 )
-"""The paper's run (500 NPG iterations, sampled collision check, its barriers and damping) with
-what made its policy class learn (docs/learning.md): the ``"learned"`` goal RMP, relative value
-features, and rlfamily's NPG settings at the paper's step size."""
+"""The paper's run (500 NPG iterations, sampled collision check, its damping) with what made its
+policy class learn (docs/learning.md): the ``"learned"`` graph (its goal RMP, and the paper's
+barrier made to coast when leaving and to brake half a step early), relative value features, and
+rlfamily's NPG settings at the paper's step size."""
 
 
 # --- building a model ---------------------------------------------------------------------------
