@@ -16,7 +16,7 @@ goal tolerance by where it ended:
 
 Printed per kind: the count, and medians of the final distance to the goal, of the goal's
 clearance from the nearest obstacle surface and of the robot's final clearance. docs/learning.md
-(section 6) reads it.
+(sections 4 and 6) reads it.
 """
 
 from __future__ import annotations
@@ -49,17 +49,16 @@ def _clearance(point: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> flo
     return float((np.linalg.norm(centers[real] - point, axis=1) - radii[real]).min())
 
 
+LINE_SAMPLES = np.linspace(0.0, 1.0, 201)[1:]
+"""Fractions of the line to the goal checked for obstacles (every 0.5 % of its length)."""
+
+
 def line_is_blocked(start: np.ndarray, end: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> bool:
-    """Whether a real obstacle (radius > 0) intersects the segment ``start (2,)`` → ``end (2,)``."""
-    segment = end - start
-    length_squared = float(segment @ segment)
-    for center, radius in zip(centers, radii, strict=True):
-        if radius <= 0:
-            continue
-        along = 0.0 if length_squared == 0 else float(np.clip((center - start) @ segment / length_squared, 0.0, 1.0))
-        if np.linalg.norm(center - (start + along * segment)) < radius:
-            return True
-    return False
+    """Whether a real obstacle covers a point of the segment ``start (2,)`` → ``end (2,)`` (sampled at
+    :data:`LINE_SAMPLES`, by the env's own sub-frame test); ``centers (K, 2)``, ``radii (K,)``."""
+    from sb3_rmp2.envs.point_reach_core import collides
+
+    return bool(collides(start[None], (end - start)[None], LINE_SAMPLES, centers[None], radii[None])[0])
 
 
 def classify_failure(trajectory: Trajectory, tolerance: float, near: float = 1.0) -> Failure | None:
@@ -97,13 +96,9 @@ def untrained_policy(graph: str, graph_kwargs: dict):
 
     import sb3_rmp2  # noqa: F401  (registers the envs)
     from sb3_rmp2.policies import RMP2Policy
-    from sb3_rmp2.robots.point_reach import POINT_REACH_GRAPHS
 
-    if graph not in POINT_REACH_GRAPHS:
-        raise ValueError(f"--graph must be one of {sorted(POINT_REACH_GRAPHS)}, got {graph!r}")
     env = gym.make("sb3_rmp2/PointReach-v0")
-    graph_kwargs = {**POINT_REACH_GRAPHS[graph], **graph_kwargs}
-    policy = RMP2Policy(env.observation_space, env.action_space, lambda _: 0.0, graph_kwargs=graph_kwargs)
+    policy = RMP2Policy(env.observation_space, env.action_space, lambda _: 0.0, graph=graph, graph_kwargs=graph_kwargs)
     policy.set_training_mode(False)
     return policy
 
@@ -150,7 +145,10 @@ def main(argv: list[str] | None = None) -> list[Failure]:
     if (arguments.model is None) == (arguments.graph is None):
         parser.error("pass either a model.zip or --graph NAME")
     if arguments.graph is not None:
-        model = untrained_policy(arguments.graph, json_object(arguments.graph_kwargs, "--graph-kwargs"))
+        try:
+            model = untrained_policy(arguments.graph, json_object(arguments.graph_kwargs, "--graph-kwargs"))
+        except ValueError as error:  # an unknown --graph or a malformed --graph-kwargs
+            parser.error(f"--graph / --graph-kwargs: {error}")
     else:
         env = (saved_run_config(arguments.model) or {}).get("env", "sb3_rmp2/PointReach-v0")
         if not env.startswith("sb3_rmp2/PointReach"):
