@@ -35,6 +35,7 @@ _LAZY = {
     "GoalAttractor": "sb3_rmp2.rmp.rmps",
     "LearnedGoalRMP": "sb3_rmp2.rmp.rmps",
     "MaskedRMP": "sb3_rmp2.rmp.rmps",
+    "ObstacleAwareResidualGoalRMP": "sb3_rmp2.rmp.rmps",
     "ResidualGoalRMP": "sb3_rmp2.rmp.rmps",
     "VelocityCap": "sb3_rmp2.rmp.rmps",
     # robots (torch + the envs' specs)

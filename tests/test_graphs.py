@@ -48,9 +48,17 @@ def test_point_robot_graph_equals_closed_form(backend, goal_kind, barrier_layout
     assert (qdd - expected_qdd).abs().max() <= 1e-10 * expected_qdd.abs().max()
 
 
-def test_placeholder_obstacles_change_nothing():
+def yielding_residual(obstacle_inputs: bool):
+    from sb3_rmp2 import ObstacleAwareResidualGoalRMP, ResidualGoalRMP
+
+    kind = ObstacleAwareResidualGoalRMP if obstacle_inputs else ResidualGoalRMP
+    return kind(prior_kwargs=dict(gain=10.0), yield_within=3.0, output_scale=1.0).double()
+
+
+@pytest.mark.parametrize("goal_kind", ["learned", "yielding residual", "obstacle-aware residual"])
+def test_placeholder_obstacles_change_nothing(goal_kind):
     torch.manual_seed(0)
-    goal_rmp = LearnedGoalRMP().double()
+    goal_rmp = LearnedGoalRMP().double() if goal_kind == "learned" else yielding_residual(goal_kind != "yielding residual")
     q, qd, goal, centers, radii, active = scene(4)
     active[:, 2] = False
     full = point_robot_graph(goal_rmp, goal, centers, radii, active, CollisionBarrier(), Damping())
@@ -63,6 +71,21 @@ def test_placeholder_obstacles_change_nothing():
     qdd_moved = rmp2(*moved, q, qd)
     assert torch.isfinite(qdd_moved).all()
     assert torch.allclose(qdd_full, qdd_moved, rtol=1e-12, atol=0)
+
+
+@pytest.mark.parametrize("obstacle_inputs", [False, True])
+def test_the_graph_binds_a_scene_reading_goal_rmp_to_the_obstacles(obstacle_inputs):
+    torch.manual_seed(0)
+    goal_rmp = yielding_residual(obstacle_inputs)
+    q, qd, goal, centers, radii, active = scene(4)
+    task_map, leaves = point_robot_graph(goal_rmp, goal, centers, radii, active, CollisionBarrier(), Damping())
+    _, force = leaves[0](q, qd)
+    unbound_metric, unbound_force = goal_rmp(q, qd, goal)  # as if there were no obstacle
+    assert (force - unbound_force).abs().max() > 1e-3
+    far = point_robot_graph(goal_rmp, goal, centers + 100.0, radii, active, CollisionBarrier(), Damping())[1][0]
+    if not obstacle_inputs:  # obstacles beyond yield_within: the residual acts fully
+        torch.testing.assert_close(far(q, qd), (unbound_metric, unbound_force))
+    assert torch.isfinite(rmp2(task_map, leaves, q, qd)).all()
 
 
 def test_robot_inside_obstacle_gets_finite_acceleration():

@@ -277,6 +277,93 @@ def test_residual_goal_rmp_starts_at_its_prior_and_its_residual_gets_gradients()
     assert gradient.abs().max() > 1e-3  # the residual acts with the prior's weight, not a tiny learned metric
 
 
+def _scene(dtype=torch.float64):
+    """Two samples at the origin: obstacles at 3 and 1 (and an empty slot), and one of them empty."""
+    x = torch.zeros(2, 2, dtype=dtype)
+    centers = torch.tensor([[[3.0, 0.0], [0.0, 0.0], [0.0, 1.0]], [[0.0, 0.0], [0.0, 2.0], [9.0, 9.0]]], dtype=dtype)
+    radii = torch.tensor([[1.0, -1.0, 0.5], [-1.0, 1.5, -1.0]], dtype=dtype)
+    return x, centers, radii, radii > 0
+
+
+def test_obstacle_aware_residual_reads_obstacles_nearest_first_and_empty_slots_as_zeros():
+    from sb3_rmp2 import ObstacleAwareResidualGoalRMP
+
+    rmp = ObstacleAwareResidualGoalRMP().double()
+    x, centers, radii, active = _scene()
+    features = rmp.obstacle_features(x, centers, radii, active).view(2, 3, 4)
+    # sample 0: the obstacle at (0, 1) r 0.5 (clearance 0.5) before the one at (3, 0) r 1 (clearance 2)
+    torch.testing.assert_close(features[0], torch.tensor([[0, 1, 0.5, 1], [3, 0, 2, 1], [0, 0, 0, 0]], dtype=f64))
+    torch.testing.assert_close(features[1], torch.tensor([[0, 2, 0.5, 1], [0, 0, 0, 0], [0, 0, 0, 0]], dtype=f64))
+    shuffled = rmp.obstacle_features(x, centers.flip(1), radii.flip(1), active.flip(1))
+    torch.testing.assert_close(shuffled.view(2, 3, 4), features)  # the slots' order does not matter
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_obstacle_aware_residual_starts_at_its_prior_and_steers_with_the_obstacles(dtype):
+    from sb3_rmp2 import ObstacleAwareResidualGoalRMP
+
+    torch.manual_seed(0)
+    x, centers, radii, active = _scene(dtype)
+    xd, goal = torch.randn(2, 2, dtype=dtype), torch.tensor([[5.0, 0.0], [0.0, 5.0]], dtype=dtype)
+    silent = ObstacleAwareResidualGoalRMP(prior_kwargs=dict(gain=10.0), output_scale=0.0).to(dtype)
+    prior_metric, prior_force = GoalAttractor(gain=10.0)(x - goal, xd)
+    metric, force = silent.bind_scene(goal, centers, radii, active)(x, xd)
+    torch.testing.assert_close(metric, prior_metric)
+    torch.testing.assert_close(force, prior_force)
+    rmp = ObstacleAwareResidualGoalRMP(prior_kwargs=dict(gain=10.0)).to(dtype)
+    _, here = rmp.bind_scene(goal, centers, radii, active)(x, xd)
+    _, moved = rmp.bind_scene(goal, centers + 0.5, radii, active)(x, xd)
+    _, without = rmp.bind(goal)(x, xd)  # bind(goal): no obstacles
+    assert (here - moved).abs().max() > 1e-4 and (here - without).abs().max() > 1e-4
+    # a robot at an obstacle's centre (offset 0): finite features and gradients
+    at_center = centers[:, 1].clone().requires_grad_(True)  # sample 1 sits at its obstacle's centre
+    _, force = rmp.bind_scene(goal, centers, radii, active)(at_center, xd)
+    (gradient,) = torch.autograd.grad(force.sum(), [at_center])
+    assert torch.isfinite(force).all() and torch.isfinite(gradient).all()
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_residual_yields_to_its_prior_at_an_obstacle_surface_and_acts_fully_from_yield_within(dtype):
+    from sb3_rmp2.rmp.rmps import ResidualGoalRMP
+
+    torch.manual_seed(0)
+    rmp = ResidualGoalRMP(prior_kwargs=dict(gain=10.0), yield_within=1.0, output_scale=1.0).to(dtype)
+    # clearances 0 (on the surface), 0.5 (s = 0.5), 1.5 (beyond yield_within), inside (-0.5), no obstacle
+    x = torch.tensor([[1.0, 0.0], [1.5, 0.0], [2.5, 0.0], [0.5, 0.0], [0.0, 0.0]], dtype=dtype)
+    centers = torch.zeros(5, 1, 2, dtype=dtype)
+    radii = torch.tensor([[1.0], [1.0], [1.0], [1.0], [-1.0]], dtype=dtype)
+    xd, goal = torch.randn(5, 2, dtype=dtype), torch.full((5, 2), 4.0, dtype=dtype)
+    weight = rmp.learned_weight(x, centers, radii, radii > 0)
+    torch.testing.assert_close(weight, torch.tensor([[0.0], [0.5], [1.0], [0.0], [1.0]], dtype=dtype))
+    metric, force = rmp.bind_scene(goal, centers, radii, radii > 0)(x, xd)
+    full_metric, full_force = rmp(x, xd, goal)
+    prior_metric, prior_force = rmp.prior(x - goal, xd)
+    expected = {(0, 3): (prior_metric, prior_force), (2, 4): (full_metric, full_force)}
+    for rows, (expected_metric, expected_force) in expected.items():
+        rows = list(rows)
+        torch.testing.assert_close(metric[rows], expected_metric[rows])
+        torch.testing.assert_close(force[rows], expected_force[rows])
+    assert (force[1] - prior_force[1]).abs().max() > 1e-3 and (force[1] - full_force[1]).abs().max() > 1e-3
+    assert torch.isfinite(force).all() and torch.isfinite(metric).all()
+    no_yield = ResidualGoalRMP()
+    assert no_yield.learned_weight(x.float(), centers.float(), radii.float(), radii > 0) is None
+    with pytest.raises(ValueError, match="yield_within must be a clearance > 0"):
+        ResidualGoalRMP(yield_within=0.0)
+
+
+def test_obstacle_aware_residual_rejects_bad_arguments():
+    from sb3_rmp2 import ObstacleAwareResidualGoalRMP
+
+    with pytest.raises(ValueError, match="max_obstacles must be an integer >= 1"):
+        ObstacleAwareResidualGoalRMP(max_obstacles=0)
+    rmp = ObstacleAwareResidualGoalRMP(max_obstacles=2).double()
+    x, centers, radii, active = _scene()
+    with pytest.raises(ValueError, match="centers must have 2 obstacle slots"):
+        rmp.obstacle_features(x, centers, radii, active)
+    with pytest.raises(ValueError, match=r"extra must have shape \(2, 8\)"):
+        rmp(x, x, x, torch.zeros(2, 3, dtype=f64))
+
+
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
@@ -284,6 +371,7 @@ def test_residual_goal_rmp_starts_at_its_prior_and_its_residual_gets_gradients()
         (dict(inputs="offset", context_dim=3), "inputs='offset' needs a goal"),
         (dict(metric_offset=-1.0), "metric_offset and output_scale must be >= 0"),
         (dict(output_scale=-0.1), "metric_offset and output_scale must be >= 0"),
+        (dict(extra_features=-1), "extra_features must be >= 0"),
     ],
 )
 def test_learned_goal_rmp_rejects_bad_parameterisations(kwargs, message):

@@ -15,6 +15,7 @@ from sb3_rmp2.rmp.rmps import (
     GoalAttractor,
     LearnedGoalRMP,
     MaskedRMP,
+    ObstacleAwareResidualGoalRMP,
     ResidualGoalRMP,
     VelocityCap,
 )
@@ -27,6 +28,7 @@ __all__ = [
     "GoalAttractor",
     "LearnedGoalRMP",
     "MaskedRMP",
+    "ObstacleAwareResidualGoalRMP",
     "RMPGraph",
     "RMPNode",
     "ResidualGoalRMP",

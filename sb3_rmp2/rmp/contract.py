@@ -11,6 +11,7 @@ __all__ = [
     "GoalRMP",
     "LeafRMP",
     "TaskMap",
+    "bind_goal_rmp",
     "check_leaf_outputs",
     "check_leaf_rmp",
     "check_state",
@@ -34,6 +35,19 @@ class GoalRMP(Protocol):
     """
 
     def bind(self, goal: torch.Tensor) -> LeafRMP: ...
+
+
+def bind_goal_rmp(
+    goal_rmp: GoalRMP, goal: torch.Tensor, centers: torch.Tensor, radii: torch.Tensor, active: torch.Tensor
+) -> LeafRMP:
+    """The goal leaf of a reaching graph: a goal RMP with a ``bind_scene(goal, centers, radii,
+    active)`` method (one that reads the obstacles, e.g. ``ObstacleAwareResidualGoalRMP``) is bound
+    to the obstacles too, any other with ``bind(goal)``. Shapes: goal ``(B, w)``, centers
+    ``(B, K, w)``, radii and active ``(B, K)``."""
+    bind_scene = getattr(goal_rmp, "bind_scene", None)
+    if bind_scene is not None:
+        return bind_scene(goal, centers, radii, active)
+    return goal_rmp.bind(goal)
 
 
 def check_state(q: torch.Tensor, qd: torch.Tensor) -> None:

@@ -2,7 +2,9 @@
 
 Hand-specified: :class:`CollisionBarrier` (paper Appendix D.1.1), :class:`Damping`,
 :class:`VelocityCap`, :class:`GoalAttractor` (RMPflow, Cheng et al. 2018). Learned: :class:`LearnedGoalRMP`
-(Appendix D.1.1). :class:`MaskedRMP` switches a leaf off per sample.
+(Appendix D.1.1), :class:`ResidualGoalRMP` (a learned correction of the attractor) and
+:class:`ObstacleAwareResidualGoalRMP` (the same, reading the obstacles). :class:`MaskedRMP`
+switches a leaf off per sample.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import torch
 from torch import nn
 
 from sb3_rmp2.rmp.contract import LeafRMP
+from sb3_rmp2.rmp.taskmaps import distance_to_circles
 
 __all__ = [
     "CollisionBarrier",
@@ -20,6 +23,7 @@ __all__ = [
     "GoalAttractor",
     "LearnedGoalRMP",
     "MaskedRMP",
+    "ObstacleAwareResidualGoalRMP",
     "ResidualGoalRMP",
     "VelocityCap",
     "diagonal_metric",
@@ -268,6 +272,9 @@ class LearnedGoalRMP(nn.Module):
         ``x = g, xd = 0``, so the goal at rest is an equilibrium whatever the weights.
     :param init: ``"torch"`` (PyTorch's default initialisation) or ``"glorot"`` (Glorot-uniform
         weights and zero biases, the TensorFlow default the paper's code used).
+    :param extra_features: width of the per-sample features a subclass appends to the inputs
+        (``extra`` of :meth:`metric_and_acceleration`; the obstacles of
+        :class:`ObstacleAwareResidualGoalRMP`).
     """
 
     def __init__(
@@ -282,6 +289,7 @@ class LearnedGoalRMP(nn.Module):
         output_scale: float = 1.0,
         zero_at_goal: bool = False,
         init: str = "torch",
+        extra_features: int = 0,
     ) -> None:
         super().__init__()
         if dim < 1 or context_dim < 0:
@@ -298,13 +306,16 @@ class LearnedGoalRMP(nn.Module):
             raise ValueError(f"init must be one of {LEARNED_GOAL_INITS}, got {init!r}")
         if metric_offset < 0 or output_scale < 0:
             raise ValueError(f"metric_offset and output_scale must be >= 0, got {metric_offset} and {output_scale}")
+        if extra_features < 0:
+            raise ValueError(f"extra_features must be >= 0, got {extra_features}")
         self.dim = dim
         self.context_dim = context_dim
         self.max_acceleration = max_acceleration
         self.inputs = inputs
         self.metric_offset = metric_offset
         self.zero_at_goal = zero_at_goal
-        in_features = 2 * dim + (context_dim if inputs == "position_and_goal" else 0)
+        self.extra_features = extra_features
+        in_features = 2 * dim + (context_dim if inputs == "position_and_goal" else 0) + extra_features
         self.metric_net = _mlp(in_features, hidden_sizes, dim * dim, activation)
         self.acceleration_net = _mlp(in_features, hidden_sizes, dim, activation)
         with torch.no_grad():
@@ -332,17 +343,23 @@ class LearnedGoalRMP(nn.Module):
         return lambda x, xd: self(x, xd, goal)
 
     def metric_and_acceleration(
-        self, x: torch.Tensor, xd: torch.Tensor, goal: torch.Tensor | None = None
+        self, x: torch.Tensor, xd: torch.Tensor, goal: torch.Tensor | None = None, extra: torch.Tensor | None = None
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """The RMP in canonical form: ``M (B, m, m)`` and the acceleration ``a (B, m)``."""
+        """The RMP in canonical form: ``M (B, m, m)`` and the acceleration ``a (B, m)``;
+        ``extra (B, extra_features)`` is appended to the nets' inputs."""
         if self.inputs == "offset":
             if goal is None or goal.shape != x.shape:
                 raise ValueError(f"LearnedGoalRMP(inputs='offset') needs a goal of x's shape {tuple(x.shape)}")
             parts = [x - goal, xd]
         else:
             parts = [x, xd] if goal is None else [x, xd, goal]
+        if self.extra_features:
+            if extra is None or extra.shape != (x.shape[0], self.extra_features):
+                shape = None if extra is None else tuple(extra.shape)
+                raise ValueError(f"extra must have shape ({x.shape[0]}, {self.extra_features}), got {shape}")
+            parts.append(extra)
         features = torch.cat(parts, dim=1)
-        expected = 2 * self.dim + (self.context_dim if self.inputs == "position_and_goal" else 0)
+        expected = 2 * self.dim + (self.context_dim if self.inputs == "position_and_goal" else 0) + self.extra_features
         if features.shape[1] != expected:
             raise ValueError(
                 f"LearnedGoalRMP expects x, xd of width {self.dim} and goal of width {self.context_dim}, "
@@ -369,7 +386,7 @@ class ResidualGoalRMP(LearnedGoalRMP):
     :class:`GoalAttractor` on ``x - g`` (the prior, ``M_p``, ``a_p``) plus a learned metric ``M_l``
     and a learned residual acceleration ``a_l`` (the nets of :class:`LearnedGoalRMP`)::
 
-        M = M_p + M_l,    a = a_p + a_l,    f = M a
+        M = M_p + s M_l,    a = a_p + s a_l,    f = M a
 
     With the default ``output_scale=0.1`` the learned outputs start near zero, so the policy starts
     at the prior; the residual acceleration acts with the prior's full weight from the first
@@ -378,24 +395,126 @@ class ResidualGoalRMP(LearnedGoalRMP):
     axis can cancel the prior's damping. The metric stays bounded (the prior's ``w_u`` plus
     ``(m + c)^2``), so the barriers still dominate it near obstacles.
 
+    ``s = 1`` unless ``yield_within`` is set: then, bound to a scene (:meth:`bind_scene`), the
+    learned part yields to the prior near obstacles, ``s = smoothstep(z / yield_within)`` for the
+    clearance ``z`` to the nearest obstacle surface (0 at the surface, 1 from ``yield_within``
+    metres on). A residual trained among the training tasks' obstacles learns to press on towards
+    the goal; against the larger obstacles out of distribution that held the robot on their
+    surface, where the prior slides around them (docs/learning.md, section 6).
+
     :param prior_kwargs: arguments of the :class:`GoalAttractor` prior (e.g. ``gain``).
+    :param yield_within: clearance (m, > 0) from which the learned part acts fully, or ``None``.
     :param kwargs: arguments of :class:`LearnedGoalRMP` (defaults here: ``inputs="offset"``,
         ``output_scale=0.1``).
     """
 
-    def __init__(self, prior_kwargs: dict | None = None, **kwargs) -> None:
+    def __init__(self, prior_kwargs: dict | None = None, yield_within: float | None = None, **kwargs) -> None:
+        if yield_within is not None and not yield_within > 0:
+            raise ValueError(f"yield_within must be a clearance > 0 (m) or None, got {yield_within!r}")
         super().__init__(**{"inputs": "offset", "output_scale": 0.1, **kwargs})
         self.prior = GoalAttractor(**(prior_kwargs or {}))
+        self.yield_within = yield_within
 
     def forward(
-        self, x: torch.Tensor, xd: torch.Tensor, goal: torch.Tensor | None = None
+        self,
+        x: torch.Tensor,
+        xd: torch.Tensor,
+        goal: torch.Tensor | None = None,
+        extra: torch.Tensor | None = None,
+        learned_weight: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """:param x: ``(B, m)``. :param xd: ``(B, m)``. :param goal: ``(B, m)``. :return: ``M (B, m, m)``, ``f (B, m)``."""
-        learned_metric, residual = self.metric_and_acceleration(x, xd, goal)
+        """:param x: ``(B, m)``. :param xd: ``(B, m)``. :param goal: ``(B, m)``. :param extra: see
+        :meth:`metric_and_acceleration`. :param learned_weight: ``s (B, 1)`` in ``[0, 1]``, or ``None``
+        for 1. :return: ``M (B, m, m)``, ``f (B, m)``."""
+        learned_metric, residual = self.metric_and_acceleration(x, xd, goal, extra)
+        if learned_weight is not None:
+            learned_metric = learned_weight.unsqueeze(2) * learned_metric
+            residual = learned_weight * residual
         prior_metric, prior_force = self.prior(x - goal, xd)
         prior_acceleration = prior_force / prior_metric.diagonal(dim1=1, dim2=2)  # M_p = w I
         metric = prior_metric + learned_metric
         return metric, torch.einsum("bmn,bn->bm", metric, prior_acceleration + residual)
+
+    def learned_weight(
+        self, x: torch.Tensor, centers: torch.Tensor, radii: torch.Tensor, active: torch.Tensor
+    ) -> torch.Tensor | None:
+        """``s (B, 1)`` of the class docstring for ``x (B, m)`` among obstacles (``centers (B, K, m)``,
+        ``radii (B, K)``, ``active (B, K)``); ``None`` (``s = 1``) without ``yield_within``."""
+        if self.yield_within is None:
+            return None
+        clearance = distance_to_circles(x, centers, radii)
+        far = torch.full_like(clearance, self.yield_within)
+        nearest = torch.where(active, clearance, far).amin(dim=1, keepdim=True) if clearance.shape[1] else far[:, :1]
+        fraction = (nearest / self.yield_within).clamp(0.0, 1.0)
+        return fraction * fraction * (3.0 - 2.0 * fraction)
+
+    def bind_scene(self, goal: torch.Tensor, centers: torch.Tensor, radii: torch.Tensor, active: torch.Tensor) -> LeafRMP:
+        """The leaf RMP on the position ``x`` for goals ``(B, m)`` among obstacles (``centers
+        (B, K, m)``, ``radii (B, K)``, ``active (B, K)`` bool); with ``yield_within``, the learned
+        part yields near them."""
+        return lambda x, xd: self(x, xd, goal, None, self.learned_weight(x, centers, radii, active))
+
+
+class ObstacleAwareResidualGoalRMP(ResidualGoalRMP):
+    """A :class:`ResidualGoalRMP` whose nets also read the obstacles, so that the residual could
+    steer around one before the barriers brake the robot in front of it.
+
+    Per obstacle slot, nearest surface first (the slots' order in an observation is arbitrary),
+    the nets read the offset to its centre ``c - x (m)``, the surface distance ``|c - x| - r`` and
+    1; an empty slot reads zeros. With every slot empty (or :meth:`bind` without obstacles) this is
+    a :class:`ResidualGoalRMP` with more inputs. On the point-reach validation tasks it learned no
+    better than the plain residual (docs/learning.md, section 6).
+
+    :param max_obstacles: obstacle slots ``K`` the nets read (the env's ``max_obstacles``).
+    :param prior_kwargs: arguments of the :class:`GoalAttractor` prior.
+    :param kwargs: arguments of :class:`ResidualGoalRMP` and :class:`LearnedGoalRMP`.
+    """
+
+    def __init__(self, max_obstacles: int = 3, prior_kwargs: dict | None = None, **kwargs) -> None:
+        if isinstance(max_obstacles, bool) or not isinstance(max_obstacles, int) or max_obstacles < 1:
+            raise ValueError(f"max_obstacles must be an integer >= 1, got {max_obstacles!r}")
+        dim = kwargs.get("dim", 2)
+        super().__init__(prior_kwargs, extra_features=max_obstacles * (dim + 2), **kwargs)
+        self.max_obstacles = max_obstacles
+
+    def obstacle_features(
+        self, x: torch.Tensor, centers: torch.Tensor, radii: torch.Tensor, active: torch.Tensor
+    ) -> torch.Tensor:
+        """:param x: ``(B, m)``. :param centers: ``(B, K, m)``. :param radii: ``(B, K)``. :param active:
+        ``(B, K)`` bool. :return: ``(B, K (m + 2))``: per slot, nearest surface first, ``[c - x, |c - x| - r, 1]``,
+        zeros for an empty slot."""
+        if centers.shape[1] != self.max_obstacles:
+            raise ValueError(f"centers must have {self.max_obstacles} obstacle slots (max_obstacles), got {centers.shape[1]}")
+        offsets = centers - x.unsqueeze(1)
+        clearance = distance_to_circles(x, centers, radii)
+        # Empty slots last; their sort key is finite, so the order is defined whatever the radii.
+        order = torch.where(active, clearance, clearance.detach().abs().amax() + 1.0).argsort(dim=1)
+        per_slot = torch.cat([offsets, clearance.unsqueeze(2), torch.ones_like(clearance).unsqueeze(2)], dim=2)
+        per_slot = per_slot.gather(1, order.unsqueeze(2).expand_as(per_slot))
+        sorted_active = active.gather(1, order).unsqueeze(2)
+        return torch.where(sorted_active, per_slot, torch.zeros((), dtype=x.dtype, device=x.device)).flatten(1)
+
+    def forward(
+        self,
+        x: torch.Tensor,
+        xd: torch.Tensor,
+        goal: torch.Tensor | None = None,
+        extra: torch.Tensor | None = None,
+        learned_weight: torch.Tensor | None = None,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """As :meth:`ResidualGoalRMP.forward`; ``extra`` (:meth:`obstacle_features`) defaults to no obstacles."""
+        if extra is None:
+            extra = torch.zeros(x.shape[0], self.extra_features, dtype=x.dtype, device=x.device)
+        return super().forward(x, xd, goal, extra, learned_weight)
+
+    def bind_scene(self, goal: torch.Tensor, centers: torch.Tensor, radii: torch.Tensor, active: torch.Tensor) -> LeafRMP:
+        """As :meth:`ResidualGoalRMP.bind_scene`, the nets reading the obstacles."""
+
+        def leaf(x: torch.Tensor, xd: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+            features = self.obstacle_features(x, centers, radii, active)
+            return self(x, xd, goal, features, self.learned_weight(x, centers, radii, active))
+
+        return leaf
 
 
 class MaskedRMP:

@@ -14,7 +14,7 @@ import torch
 from torch import nn
 
 from sb3_rmp2.envs.spec import DEFAULT_SPEC, PointReachSpec
-from sb3_rmp2.rmp.contract import GoalRMP, LeafRMP, TaskMap
+from sb3_rmp2.rmp.contract import GoalRMP, LeafRMP, TaskMap, bind_goal_rmp
 from sb3_rmp2.rmp.rmps import CollisionBarrier, Damping, MaskedRMP
 from sb3_rmp2.rmp.taskmaps import distance_to_circles
 from sb3_rmp2.robots.reaching import ReachingGraph
@@ -24,6 +24,7 @@ __all__ = [
     "BARRIER_LAYOUTS",
     "FAST_POLICY_BARRIER",
     "POINT_REACH_GRAPHS",
+    "RESIDUAL_YIELD_WITHIN",
     "TUNED_ATTRACTOR",
     "PointReachGraph",
     "point_robot_graph",
@@ -73,7 +74,7 @@ def point_robot_graph(
             return [q, *distances.split(1, dim=1), q]
 
         barriers = [MaskedRMP(barrier, active[:, k]) for k in range(active.shape[1])]
-    return task_map, [goal_rmp.bind(goal), *barriers, damping]
+    return task_map, [bind_goal_rmp(goal_rmp, goal, centers, radii, active), *barriers, damping]
 
 
 TUNED_ATTRACTOR = dict(gain=100.0, alpha=0.25, eta=10.0, w_u=1.0)
@@ -93,6 +94,12 @@ before the lookahead made obstacles sticky (at rest the metric ``epsilon / z^4``
 goal's near a surface, and the robot crept away from it too slowly to reach goals 0.4–0.7 m from
 an obstacle: 3.4 % of tasks in distribution). docs/learning.md, section 4."""
 
+RESIDUAL_YIELD_WITHIN = 1.0
+"""Clearance (m) within which the residual graph's learned part yields to its prior
+(:class:`ResidualGoalRMP`'s ``yield_within``): trained without it, the residual pressed the robot
+onto the out-of-distribution obstacles' surfaces, where the prior slides around them. 1 m, against
+0.5 m, on validation tasks (docs/learning.md, section 6)."""
+
 POINT_REACH_GRAPHS: dict[str, dict] = {
     "paper": {},
     "learned": dict(
@@ -101,7 +108,7 @@ POINT_REACH_GRAPHS: dict[str, dict] = {
     ),
     "residual": dict(
         goal_rmp="residual",
-        goal_rmp_kwargs=dict(max_acceleration=50.0, prior_kwargs=TUNED_ATTRACTOR),
+        goal_rmp_kwargs=dict(max_acceleration=50.0, prior_kwargs=TUNED_ATTRACTOR, yield_within=RESIDUAL_YIELD_WITHIN),
         barrier_kwargs=FAST_POLICY_BARRIER,
         damping_kwargs=dict(mass=1.0),
     ),
@@ -120,7 +127,8 @@ metric starts near ``I`` (``metric_offset=1``) and the goal at rest is an equili
 coasts instead of being launched (``coast_when_leaving``) and an approaching one is braked for the
 clearance left half a control step later (``lookahead=0.05``; at rest the paper's barrier). ``"residual"``: a
 learned residual on :data:`TUNED_ATTRACTOR` (:class:`ResidualGoalRMP`, residual accelerations up to
-the action bound), with :data:`FAST_POLICY_BARRIER` and damping of mass 1: a fast prior collided
+the action bound) that yields to the prior within :data:`RESIDUAL_YIELD_WITHIN` of an obstacle,
+with :data:`FAST_POLICY_BARRIER` and damping of mass 1: a fast prior collided
 in 6 of 400 out-of-distribution episodes with the paper's barrier and damping (chattering between
 overlapping obstacles at 0.1 s steps), none with these (docs/learning.md). ``"attractor"``: the
 same graph without learning."""

@@ -16,7 +16,14 @@ from torch import nn
 from sb3_rmp2.envs.spec import PLACEHOLDER_RADIUS, ReachingSpec
 from sb3_rmp2.rmp.contract import GoalRMP
 from sb3_rmp2.rmp.graph import RMPGraph
-from sb3_rmp2.rmp.rmps import CollisionBarrier, Damping, GoalAttractor, LearnedGoalRMP, ResidualGoalRMP
+from sb3_rmp2.rmp.rmps import (
+    CollisionBarrier,
+    Damping,
+    GoalAttractor,
+    LearnedGoalRMP,
+    ObstacleAwareResidualGoalRMP,
+    ResidualGoalRMP,
+)
 
 __all__ = [
     "GOAL_RMPS",
@@ -27,14 +34,20 @@ __all__ = [
     "make_leaf_rmps",
 ]
 
-GOAL_RMPS: dict[str, type[nn.Module]] = {"learned": LearnedGoalRMP, "attractor": GoalAttractor, "residual": ResidualGoalRMP}
+GOAL_RMPS: dict[str, type[nn.Module]] = {
+    "learned": LearnedGoalRMP,
+    "attractor": GoalAttractor,
+    "residual": ResidualGoalRMP,
+    "obstacle_residual": ObstacleAwareResidualGoalRMP,
+}
 """The goal RMPs a graph accepts by name."""
 
 
-def make_goal_rmp(goal_rmp: Any, goal_rmp_kwargs: dict | None, goal_dim: int) -> nn.Module:
+def make_goal_rmp(goal_rmp: Any, goal_rmp_kwargs: dict | None, goal_dim: int, max_obstacles: int | None = None) -> nn.Module:
     """The goal RMP of a reaching graph from a name of :data:`GOAL_RMPS`, a class or an instance.
 
-    A learned RMP class gets ``dim`` and ``context_dim`` = ``goal_dim`` unless given.
+    A learned RMP class gets ``dim`` and ``context_dim`` = ``goal_dim`` unless given, an
+    obstacle-aware one ``max_obstacles`` (the env's obstacle slots) too.
     """
     kwargs = dict(goal_rmp_kwargs or {})
     if isinstance(goal_rmp, str):
@@ -45,6 +58,8 @@ def make_goal_rmp(goal_rmp: Any, goal_rmp_kwargs: dict | None, goal_dim: int) ->
         if issubclass(goal_rmp, LearnedGoalRMP):
             kwargs.setdefault("dim", goal_dim)
             kwargs.setdefault("context_dim", goal_dim)
+        if issubclass(goal_rmp, ObstacleAwareResidualGoalRMP) and max_obstacles is not None:
+            kwargs.setdefault("max_obstacles", max_obstacles)
         goal_rmp = goal_rmp(**kwargs)
     elif kwargs:
         raise ValueError("goal_rmp_kwargs apply to a goal_rmp name or class, not to an instance")
@@ -54,11 +69,16 @@ def make_goal_rmp(goal_rmp: Any, goal_rmp_kwargs: dict | None, goal_dim: int) ->
 
 
 def make_leaf_rmps(
-    goal_rmp: Any, goal_rmp_kwargs: dict | None, barrier_kwargs: dict | None, damping_kwargs: dict | None, goal_dim: int
+    goal_rmp: Any,
+    goal_rmp_kwargs: dict | None,
+    barrier_kwargs: dict | None,
+    damping_kwargs: dict | None,
+    goal_dim: int,
+    max_obstacles: int | None = None,
 ) -> tuple[nn.Module, CollisionBarrier, Damping]:
     """The goal RMP (:func:`make_goal_rmp`), the barrier and the damping RMP of a reaching graph."""
     return (
-        make_goal_rmp(goal_rmp, goal_rmp_kwargs, goal_dim),
+        make_goal_rmp(goal_rmp, goal_rmp_kwargs, goal_dim, max_obstacles),
         CollisionBarrier(**(barrier_kwargs or {})),
         Damping(**(damping_kwargs or {})),
     )
@@ -117,7 +137,7 @@ class ReachingGraph(RMPGraph):
         super().__init__(spec.size, spec.configuration_dim, spec.action_scale, **solver_options)
         self.spec = spec
         self.goal_rmp, self.barrier, self.damping = make_leaf_rmps(
-            goal_rmp, goal_rmp_kwargs, barrier_kwargs, damping_kwargs, goal_dim=spec.workspace_dim
+            goal_rmp, goal_rmp_kwargs, barrier_kwargs, damping_kwargs, spec.workspace_dim, spec.max_obstacles
         )
 
     def check_observation(self, observation: torch.Tensor) -> None:
