@@ -90,6 +90,13 @@ def test_point_reach_failures_sorts_failed_episodes_by_where_they_ended(tmp_path
     behind = failures.classify_failure(ending_at(0.5, 0.0), tolerance=0.25)
     assert behind.kind == "blocked" and behind.final_distance == pytest.approx(3.5)
     assert behind.goal_clearance == pytest.approx(1.0) and behind.robot_clearance == pytest.approx(0.5)
+    assert behind.second_clearance == float("inf")  # one real obstacle: no pocket
+    two = dict(centers=np.array([[2.0, 0.0], [0.0, 2.0]]), radii=np.array([1.0, 1.5]))
+    pocket = failures.classify_failure(Trajectory(np.array([[0.0, -3.0], [0.7, 0.2]]), goal, **two), tolerance=0.25)
+    assert pocket.robot_clearance == pytest.approx(np.hypot(1.3, 0.2) - 1.0)
+    assert pocket.second_clearance == pytest.approx(np.hypot(0.7, 1.8) - 1.5)
+    printed = failures.format_failures(failures.Evaluation("ood", 2, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0), [behind, pocket])
+    assert printed.splitlines()[-3].split()[-1] == "1"  # of the two blocked failures, one is in a pocket
     assert failures.classify_failure(ending_at(4.0, 0.6), tolerance=0.25).kind == "short"
     assert failures.classify_failure(ending_at(4.0, 2.0), tolerance=0.25).kind == "other"  # clear line, 2 m off
     assert failures.classify_failure(ending_at(4.0, 2.0), tolerance=0.25, near=3.0).kind == "short"

@@ -14,8 +14,10 @@ goal tolerance by where it ended:
   or still creeping towards it);
 - ``other``: the line is clear and the robot ended further away.
 
-Printed per kind: the count, and medians of the final distance to the goal, of the goal's
-clearance from the nearest obstacle surface and of the robot's final clearance. docs/learning.md
+Printed per kind: the count, medians of the final distance to the goal, of the goal's clearance
+from the nearest obstacle surface and of the robot's final clearance, and how many ended in a
+*pocket*: within ``--pocket`` metres (0.5) of two obstacle surfaces at once, where the goal and
+barrier RMPs have a local minimum that a reactive policy does not leave. docs/learning.md
 (sections 4 and 6) reads it.
 """
 
@@ -39,14 +41,19 @@ class Failure:
     final_distance: float  # to the goal
     goal_clearance: float  # goal to the nearest obstacle surface (inf without obstacles)
     robot_clearance: float  # final position to the nearest obstacle surface
+    second_clearance: float  # final position to the second-nearest surface (inf with fewer than two obstacles)
 
 
-def _clearance(point: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> float:
-    """Distance from ``point (2,)`` to the nearest surface of the real obstacles (radius > 0)."""
+def _clearances(point: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """Distances from ``point (2,)`` to the surfaces of the real obstacles (radius > 0), nearest first."""
     real = radii > 0
-    if not real.any():
-        return float("inf")
-    return float((np.linalg.norm(centers[real] - point, axis=1) - radii[real]).min())
+    return np.sort(np.linalg.norm(centers[real] - point, axis=1) - radii[real])
+
+
+def _clearance(point: np.ndarray, centers: np.ndarray, radii: np.ndarray, rank: int = 0) -> float:
+    """Distance from ``point (2,)`` to the ``rank``-th nearest real obstacle surface (inf if there is none)."""
+    clearances = _clearances(point, centers, radii)
+    return float(clearances[rank]) if len(clearances) > rank else float("inf")
 
 
 LINE_SAMPLES = np.linspace(0.0, 1.0, 201)[1:]
@@ -76,6 +83,7 @@ def classify_failure(trajectory: Trajectory, tolerance: float, near: float = 1.0
         distance,
         _clearance(trajectory.goal, trajectory.centers, trajectory.radii),
         _clearance(final, trajectory.centers, trajectory.radii),
+        _clearance(final, trajectory.centers, trajectory.radii, rank=1),
     )
 
 
@@ -103,14 +111,14 @@ def untrained_policy(graph: str, graph_kwargs: dict):
     return policy
 
 
-def format_failures(evaluation: Evaluation, failures: list[Failure]) -> str:
-    """The table printed by :func:`main`."""
+def format_failures(evaluation: Evaluation, failures: list[Failure], pocket: float = 0.5) -> str:
+    """The table printed by :func:`main`; ``pocket``: see the module docstring."""
     episodes = evaluation.episodes
     lines = [
         f"{evaluation.variant}: return {evaluation.mean_return:.1f}, success {100 * evaluation.success_rate:.2f} %, "
         f"collided {round(evaluation.collision_rate * episodes)} of {episodes}",
         f"{len(failures)} of {episodes} episodes failed",
-        "kind     count  final distance  goal clearance  robot clearance (medians, m)",
+        f"kind     count  final distance  goal clearance  robot clearance (medians, m)  in a pocket ({pocket:g} m)",
     ]
     for kind in FAILURE_KINDS:
         mine = [failure for failure in failures if failure.kind == kind]
@@ -121,7 +129,8 @@ def format_failures(evaluation: Evaluation, failures: list[Failure]) -> str:
             float(np.median([getattr(f, name) for f in mine]))
             for name in ("final_distance", "goal_clearance", "robot_clearance")
         ]
-        lines.append(f"{kind:<8} {len(mine):>5}  {medians[0]:>14.2f}  {medians[1]:>14.2f}  {medians[2]:>15.2f}")
+        pockets = sum(failure.second_clearance <= pocket for failure in mine)
+        lines.append(f"{kind:<8} {len(mine):>5}  {medians[0]:>14.2f}  {medians[1]:>14.2f}  {medians[2]:>15.2f}  {pockets:>22}")
     return "\n".join(lines)
 
 
@@ -135,6 +144,9 @@ def main(argv: list[str] | None = None) -> list[Failure]:
     parser.add_argument("--seed", type=int, default=50000, help="the first task's seed (default: 50000, validation tasks)")
     parser.add_argument(
         "--near", type=float, default=1.0, help="a clear-line failure within this many metres is 'short' (default: 1)"
+    )
+    parser.add_argument(
+        "--pocket", type=float, default=0.5, help="a failure within this many metres of two obstacle surfaces is in a pocket"
     )
     arguments = parser.parse_args(argv)
 
@@ -155,7 +167,7 @@ def main(argv: list[str] | None = None) -> list[Failure]:
             parser.error(f"model: needs a point-reach model, {arguments.model} was trained on {env}")
         model = load_run_model(arguments.model)
     evaluation, failures = failures_of(model, arguments.variant, arguments.episodes, arguments.seed, arguments.near)
-    print(format_failures(evaluation, failures))
+    print(format_failures(evaluation, failures, arguments.pocket))
     return failures
 
 
