@@ -223,6 +223,28 @@ def test_rmp2_policy_trains_on_the_arm_with_another_graph():
     assert actions.shape == (3, 3) and np.isfinite(actions).all()
 
 
+def test_a_yielding_residual_on_the_arm_reads_the_end_effectors_clearance():
+    from sb3_rmp2.robots.planar_arm import PlanarArmGraph
+
+    torch.manual_seed(0)
+    kwargs = dict(goal_rmp="residual", goal_rmp_kwargs=dict(yield_within=100.0, output_scale=1.0))
+    graph = PlanarArmGraph(**kwargs).double()
+    observation = arm_observations(3).double()
+    q, qd, task_map, leaves = graph.build(observation)
+    end_effector = task_map(q)[0]
+    context = graph.context(observation)
+    expected = graph.goal_rmp(
+        end_effector,
+        qd[:, :2],
+        context.goal,
+        None,
+        graph.goal_rmp.learned_weight(end_effector, context.centers, context.radii, context.active),
+    )
+    torch.testing.assert_close(leaves[0](end_effector, qd[:, :2]), expected)
+    unyielding = graph.goal_rmp(end_effector, qd[:, :2], context.goal)  # 100 m: every arm is well within it
+    assert (leaves[0](end_effector, qd[:, :2])[1] - unyielding[1]).abs().max() > 1e-6
+
+
 def test_arm_graph_leaves_and_bad_arguments():
     from sb3_rmp2.robots.planar_arm import PlanarArmGraph
 

@@ -397,10 +397,11 @@ class ResidualGoalRMP(LearnedGoalRMP):
 
     ``s = 1`` unless ``yield_within`` is set: then, bound to a scene (:meth:`bind_scene`), the
     learned part yields to the prior near obstacles, ``s = smoothstep(z / yield_within)`` for the
-    clearance ``z`` to the nearest obstacle surface (0 at the surface, 1 from ``yield_within``
-    metres on). A residual trained among the training tasks' obstacles learns to press on towards
-    the goal; against the larger obstacles out of distribution that held the robot on their
-    surface, where the prior slides around them (docs/learning.md, section 6).
+    clearance ``z`` of the goal leaf's point (the point robot; an arm's end effector) to the
+    nearest obstacle surface (0 at the surface, 1 from ``yield_within`` metres on). A residual
+    trained among the training tasks' obstacles learns to press on towards the goal; against the
+    larger obstacles out of distribution that held the robot on their surface, where the prior
+    slides around them (docs/learning.md, section 4).
 
     :param prior_kwargs: arguments of the :class:`GoalAttractor` prior (e.g. ``gain``).
     :param yield_within: clearance (m, > 0) from which the learned part acts fully, or ``None``.

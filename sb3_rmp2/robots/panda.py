@@ -22,7 +22,7 @@ from torch import nn
 
 from sb3_rmp2.envs.panda_reach import ARM_JOINTS, END_EFFECTOR, FINGER_JOINTS, FINGER_OPENING
 from sb3_rmp2.envs.spec import PandaSpec
-from sb3_rmp2.rmp.contract import LeafRMP, TaskMap
+from sb3_rmp2.rmp.contract import LeafRMP, TaskMap, bind_goal_rmp
 from sb3_rmp2.rmp.rmps import CollisionBarrier, MaskedRMP, VelocityCap
 from sb3_rmp2.robots.collision_spheres import link_spheres
 from sb3_rmp2.robots.kinematic_tree import KinematicTree
@@ -177,7 +177,7 @@ class PandaGraph(ReachingGraph):
         sphere_count = len(links)
         active = c.active.unsqueeze(1).expand(-1, sphere_count, -1).flatten(1)
         leaves = [
-            self.goal_rmp.bind(c.goal),
+            bind_goal_rmp(self.goal_rmp, c.goal, c.centers, c.radii, c.active),
             MaskedRMP(self.barrier, active),
             self.barrier,
             self.joint_limit,

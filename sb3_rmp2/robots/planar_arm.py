@@ -13,7 +13,7 @@ import torch
 from torch import nn
 
 from sb3_rmp2.envs.spec import PlanarArmSpec
-from sb3_rmp2.rmp.contract import GoalRMP, LeafRMP, TaskMap
+from sb3_rmp2.rmp.contract import GoalRMP, LeafRMP, TaskMap, bind_goal_rmp
 from sb3_rmp2.rmp.rmps import CollisionBarrier, Damping, MaskedRMP, VelocityCap
 from sb3_rmp2.rmp.taskmaps import distance_to_circles
 from sb3_rmp2.robots.reaching import ReachingGraph
@@ -119,7 +119,7 @@ def planar_arm_graph(
         outputs = [joints[:, -1], distances.reshape(q.shape[0], -1), q]
         return outputs if velocity_cap is None else [*outputs, q]
 
-    leaves = [goal_rmp.bind(goal), MaskedRMP(barrier, point_active), damping]
+    leaves = [bind_goal_rmp(goal_rmp, goal, centers, radii, active), MaskedRMP(barrier, point_active), damping]
     return task_map, leaves if velocity_cap is None else [*leaves, velocity_cap]
 
 
