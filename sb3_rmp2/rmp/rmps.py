@@ -346,7 +346,8 @@ class LearnedGoalRMP(nn.Module):
         self, x: torch.Tensor, xd: torch.Tensor, goal: torch.Tensor | None = None, extra: torch.Tensor | None = None
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """The RMP in canonical form: ``M (B, m, m)`` and the acceleration ``a (B, m)``;
-        ``extra (B, extra_features)`` is appended to the nets' inputs."""
+        ``extra (B, extra_features)`` is appended to the nets' inputs (``None``: zeros, which for
+        :class:`ObstacleAwareResidualGoalRMP` means no obstacles)."""
         if self.inputs == "offset":
             if goal is None or goal.shape != x.shape:
                 raise ValueError(f"LearnedGoalRMP(inputs='offset') needs a goal of x's shape {tuple(x.shape)}")
@@ -354,9 +355,10 @@ class LearnedGoalRMP(nn.Module):
         else:
             parts = [x, xd] if goal is None else [x, xd, goal]
         if self.extra_features:
-            if extra is None or extra.shape != (x.shape[0], self.extra_features):
-                shape = None if extra is None else tuple(extra.shape)
-                raise ValueError(f"extra must have shape ({x.shape[0]}, {self.extra_features}), got {shape}")
+            if extra is None:
+                extra = torch.zeros(x.shape[0], self.extra_features, dtype=x.dtype, device=x.device)
+            if extra.shape != (x.shape[0], self.extra_features):
+                raise ValueError(f"extra must have shape ({x.shape[0]}, {self.extra_features}), got {tuple(extra.shape)}")
             parts.append(extra)
         features = torch.cat(parts, dim=1)
         expected = 2 * self.dim + (self.context_dim if self.inputs == "position_and_goal" else 0) + self.extra_features
@@ -494,19 +496,6 @@ class ObstacleAwareResidualGoalRMP(ResidualGoalRMP):
         per_slot = per_slot.gather(1, order.unsqueeze(2).expand_as(per_slot))
         sorted_active = active.gather(1, order).unsqueeze(2)
         return torch.where(sorted_active, per_slot, torch.zeros((), dtype=x.dtype, device=x.device)).flatten(1)
-
-    def forward(
-        self,
-        x: torch.Tensor,
-        xd: torch.Tensor,
-        goal: torch.Tensor | None = None,
-        extra: torch.Tensor | None = None,
-        learned_weight: torch.Tensor | None = None,
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        """As :meth:`ResidualGoalRMP.forward`; ``extra`` (:meth:`obstacle_features`) defaults to no obstacles."""
-        if extra is None:
-            extra = torch.zeros(x.shape[0], self.extra_features, dtype=x.dtype, device=x.device)
-        return super().forward(x, xd, goal, extra, learned_weight)
 
     def bind_scene(self, goal: torch.Tensor, centers: torch.Tensor, radii: torch.Tensor, active: torch.Tensor) -> LeafRMP:
         """As :meth:`ResidualGoalRMP.bind_scene`, the nets reading the obstacles."""
