@@ -466,7 +466,7 @@ class ObstacleAwareResidualGoalRMP(ResidualGoalRMP):
     the nets read the offset to its centre ``c - x (m)``, the surface distance ``|c - x| - r`` and
     1; an empty slot reads zeros. With every slot empty (or :meth:`bind` without obstacles) this is
     a :class:`ResidualGoalRMP` with more inputs. On the point-reach validation tasks it learned no
-    better than the plain residual (docs/learning.md, section 6).
+    better than the plain residual (docs/learning.md, section 4).
 
     :param max_obstacles: obstacle slots ``K`` the nets read (the env's ``max_obstacles``).
     :param prior_kwargs: arguments of the :class:`GoalAttractor` prior.

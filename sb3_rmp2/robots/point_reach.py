@@ -98,7 +98,7 @@ RESIDUAL_YIELD_WITHIN = 1.0
 """Clearance (m) within which the residual graph's learned part yields to its prior
 (:class:`ResidualGoalRMP`'s ``yield_within``): trained without it, the residual pressed the robot
 onto the out-of-distribution obstacles' surfaces, where the prior slides around them. 1 m, against
-0.5 m, on validation tasks (docs/learning.md, section 6)."""
+0.5 m, on validation tasks (docs/learning.md, section 4)."""
 
 POINT_REACH_GRAPHS: dict[str, dict] = {
     "paper": {},
