@@ -97,8 +97,8 @@ an obstacle: 3.4 % of tasks in distribution). docs/learning.md, section 4."""
 RESIDUAL_YIELD_WITHIN = 1.0
 """Clearance (m) within which the residual graph's learned part yields to its prior
 (:class:`ResidualGoalRMP`'s ``yield_within``): trained without it, the residual pressed the robot
-onto the out-of-distribution obstacles' surfaces, where the prior slides around them. 1 m, against
-0.5 m, on validation tasks (docs/learning.md, section 4)."""
+onto the out-of-distribution obstacles' surfaces, where the prior slides around them. 1 m against
+0.5 m (obstacles touched) and 2 m (no better), on validation tasks (docs/learning.md, section 4)."""
 
 POINT_REACH_GRAPHS: dict[str, dict] = {
     "paper": {},
