@@ -152,6 +152,7 @@ def test_compiled_solve_equals_reverse_in_values_gradients_and_fisher_vector_pro
     assert compiled.graph.compile_solve is True  # nothing failed and fell back
 
 
+@pytest.mark.slow  # 58 s in CI; the point robot's compile test above keeps the compile path in CI
 def test_the_planar_arm_compiles_and_equals_reverse():
     """The arm's graph fell back to eager on every compile (a torch.compile trace failure on its
     kinematics' constants, then a guard failure on the velocity cap's floats); both are fixed."""
