@@ -362,7 +362,14 @@ def test_paper_preset_sets_defaults_that_explicit_options_override():
     assert cli.config_from_argv([]).iterations == 30
 
 
-@pytest.mark.parametrize(("env_id", "evaluations"), [("sb3_rmp2/PointReach-v0", {"train", "ood"}), (ARM_ID, {"arm"})])
+@pytest.mark.parametrize(
+    ("env_id", "evaluations"),
+    [
+        ("sb3_rmp2/PointReach-v0", {"train", "ood"}),
+        # 18–24 s in CI; the arm's training and evaluation are in CI through tests/test_bench.py's arm runs
+        pytest.param(ARM_ID, {"arm"}, marks=pytest.mark.slow),
+    ],
+)
 def test_experiment_runs_every_configuration(tmp_path, env_id, evaluations):
     table = cli.main(["experiment", "--env", env_id, "--iterations", "1", "--out", str(tmp_path), *TINY])
     assert set(table) == {"npg-rmp2", "npg-nn", "ppo-rmp2", "ppo-nn"}
