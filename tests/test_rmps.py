@@ -345,6 +345,8 @@ def test_residual_yields_to_its_prior_at_an_obstacle_surface_and_acts_fully_from
         torch.testing.assert_close(force[rows], expected_force[rows])
     assert (force[1] - prior_force[1]).abs().max() > 1e-3 and (force[1] - full_force[1]).abs().max() > 1e-3
     assert torch.isfinite(force).all() and torch.isfinite(metric).all()
+    no_slots = torch.zeros(5, 0, 2, dtype=dtype), torch.zeros(5, 0, dtype=dtype), torch.zeros(5, 0, dtype=torch.bool)
+    torch.testing.assert_close(rmp.bind_scene(goal, *no_slots)(x, xd), (full_metric, full_force))  # an env with K = 0
     no_yield = ResidualGoalRMP()
     assert no_yield.learned_weight(x.float(), centers.float(), radii.float(), radii > 0) is None
     with pytest.raises(ValueError, match="yield_within must be a clearance > 0"):

@@ -446,8 +446,9 @@ class ResidualGoalRMP(LearnedGoalRMP):
         if self.yield_within is None:
             return None
         clearance = distance_to_circles(x, centers, radii)
-        far = torch.full_like(clearance, self.yield_within)
-        nearest = torch.where(active, clearance, far).amin(dim=1, keepdim=True) if clearance.shape[1] else far[:, :1]
+        # Empty slots, and an env without obstacle slots (K = 0), read as yield_within: s = 1.
+        far = x.new_full((x.shape[0], 1), self.yield_within)
+        nearest = torch.cat([torch.where(active, clearance, far), far], dim=1).amin(dim=1, keepdim=True)
         fraction = (nearest / self.yield_within).clamp(0.0, 1.0)
         return fraction * fraction * (3.0 - 2.0 * fraction)
 
