@@ -445,9 +445,12 @@ class ResidualGoalRMP(LearnedGoalRMP):
         ``radii (B, K)``, ``active (B, K)``); ``None`` (``s = 1``) without ``yield_within``."""
         if self.yield_within is None:
             return None
-        clearance = distance_to_circles(x, centers, radii)
+        return self._weight_of(distance_to_circles(x, centers, radii), active)
+
+    def _weight_of(self, clearance: torch.Tensor, active: torch.Tensor) -> torch.Tensor:
+        """:meth:`learned_weight` from the clearances ``(B, K)`` to the obstacle surfaces (``yield_within`` set)."""
         # Empty slots, and an env without obstacle slots (K = 0), read as yield_within: s = 1.
-        far = x.new_full((x.shape[0], 1), self.yield_within)
+        far = clearance.new_full((clearance.shape[0], 1), self.yield_within)
         nearest = torch.cat([torch.where(active, clearance, far), far], dim=1).amin(dim=1, keepdim=True)
         fraction = (nearest / self.yield_within).clamp(0.0, 1.0)
         return fraction * fraction * (3.0 - 2.0 * fraction)
@@ -487,23 +490,27 @@ class ObstacleAwareResidualGoalRMP(ResidualGoalRMP):
         """:param x: ``(B, m)``. :param centers: ``(B, K, m)``. :param radii: ``(B, K)``. :param active:
         ``(B, K)`` bool. :return: ``(B, K (m + 2))``: per slot, nearest surface first, ``[c - x, |c - x| - r, 1]``,
         zeros for an empty slot."""
-        if centers.shape[1] != self.max_obstacles:
-            raise ValueError(f"centers must have {self.max_obstacles} obstacle slots (max_obstacles), got {centers.shape[1]}")
-        offsets = centers - x.unsqueeze(1)
-        clearance = distance_to_circles(x, centers, radii)
+        return self._features_of(centers - x.unsqueeze(1), distance_to_circles(x, centers, radii), active)
+
+    def _features_of(self, offsets: torch.Tensor, clearance: torch.Tensor, active: torch.Tensor) -> torch.Tensor:
+        """:meth:`obstacle_features` from the offsets ``c - x (B, K, m)`` and clearances ``(B, K)``."""
+        if offsets.shape[1] != self.max_obstacles:
+            raise ValueError(f"centers must have {self.max_obstacles} obstacle slots (max_obstacles), got {offsets.shape[1]}")
         # Empty slots last; their sort key is finite, so the order is defined whatever the radii.
         order = torch.where(active, clearance, clearance.detach().abs().amax() + 1.0).argsort(dim=1)
         per_slot = torch.cat([offsets, clearance.unsqueeze(2), torch.ones_like(clearance).unsqueeze(2)], dim=2)
         per_slot = per_slot.gather(1, order.unsqueeze(2).expand_as(per_slot))
         sorted_active = active.gather(1, order).unsqueeze(2)
-        return torch.where(sorted_active, per_slot, torch.zeros((), dtype=x.dtype, device=x.device)).flatten(1)
+        return torch.where(sorted_active, per_slot, per_slot.new_zeros(())).flatten(1)
 
     def bind_scene(self, goal: torch.Tensor, centers: torch.Tensor, radii: torch.Tensor, active: torch.Tensor) -> LeafRMP:
         """As :meth:`ResidualGoalRMP.bind_scene`, the nets reading the obstacles."""
 
         def leaf(x: torch.Tensor, xd: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-            features = self.obstacle_features(x, centers, radii, active)
-            return self(x, xd, goal, features, self.learned_weight(x, centers, radii, active))
+            clearance = distance_to_circles(x, centers, radii)  # once, for the features and the yield
+            features = self._features_of(centers - x.unsqueeze(1), clearance, active)
+            weight = None if self.yield_within is None else self._weight_of(clearance, active)
+            return self(x, xd, goal, features, weight)
 
         return leaf
 
