@@ -278,7 +278,8 @@ def test_residual_goal_rmp_starts_at_its_prior_and_its_residual_gets_gradients()
 
 
 def _scene(dtype=torch.float64):
-    """Two samples at the origin: obstacles at 3 and 1 (and an empty slot), and one of them empty."""
+    """Two robots at the origin among three slots: sample 0 has obstacles 2 m and 0.5 m away (surface
+    clearance) and an empty slot; sample 1 one obstacle 0.5 m away and two empty slots."""
     x = torch.zeros(2, 2, dtype=dtype)
     centers = torch.tensor([[[3.0, 0.0], [0.0, 0.0], [0.0, 1.0]], [[0.0, 0.0], [0.0, 2.0], [9.0, 9.0]]], dtype=dtype)
     radii = torch.tensor([[1.0, -1.0, 0.5], [-1.0, 1.5, -1.0]], dtype=dtype)
