@@ -216,3 +216,22 @@ def test_no_pybullet_contact_where_every_collision_sphere_is_clear(panda):
             touching += bool(pybullet.getClosestPoints(body, probe, 0.0, physicsClientId=client))
     pybullet.removeBody(probe, physicsClientId=client)
     assert clear_probes > 1000 and touching == 0
+
+
+def test_attached_points_are_placed_by_their_links_frames(panda):
+    """Points fixed on links (the Panda graph's end effector and sphere centres) through the
+    anchor frames equal the link frames of ``forward`` applied to the points' offsets."""
+    from sb3_rmp2.robots.kinematic_tree import AttachedPoints
+
+    _, _, _, tree = panda
+    kinematics = KinematicTree(tree, PANDA_ARM_JOINTS, held={"panda_finger_joint1": 0.03, "panda_finger_joint2": 0.03})
+    links = ["panda_link0", "panda_link3", "panda_hand", "panda_leftfinger", "panda_grasptarget"]
+    offsets = torch.tensor([[0.1, 0.0, 0.0], [0.0, -0.05, 0.02], [0.01, 0.02, 0.03], [0.0, 0.0, 0.04], [0.0, 0.0, 0.0]])
+    points = AttachedPoints(kinematics, links, offsets)
+    q = torch.as_tensor(np.random.default_rng(1).uniform(kinematics.lower, kinematics.upper, size=(5, 7)))
+    positions, rotations = kinematics(q)
+    indices = [kinematics.link_index(link) for link in links]
+    expected = positions[:, indices] + (rotations[:, indices] @ offsets.double().unsqueeze(-1)).squeeze(-1)
+    torch.testing.assert_close(points(kinematics.anchor_frames(q)), expected, rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match=r"offsets must have shape \(5, 3\)"):
+        AttachedPoints(kinematics, links, offsets[:4])

@@ -17,13 +17,20 @@ __all__ = [
     "check_state",
     "check_task_map_outputs",
     "evaluate_leaves",
+    "metric_vector_product",
 ]
 
 TaskMap = Callable[[torch.Tensor], Sequence[torch.Tensor]]
 """``q (B, d) -> [x_1 (B, m_1), ..., x_L (B, m_L)]``."""
 
 LeafRMP = Callable[[torch.Tensor, torch.Tensor], tuple[torch.Tensor, torch.Tensor]]
-"""``(x (B, m), xd (B, m)) -> (M (B, m, m), f (B, m))``, natural form."""
+"""``(x (B, m), xd (B, m)) -> (M (B, m, m), f (B, m))``, natural form.
+
+A leaf whose metric is diagonal (every elementwise barrier, damping, velocity cap) declares it
+with a second method, ``diagonal_rmp(x, xd) -> (m (B, m), f (B, m))``, the diagonal of the same
+``M``. The fast backends call that one, so ``J^T diag(m) J`` never builds an ``m x m`` matrix (the
+Panda's self-collision leaf has m = 126); the Direct reference calls the dense form, so the two
+are checked against each other."""
 
 
 @runtime_checkable
@@ -80,12 +87,17 @@ def check_task_map_outputs(xs: Sequence[torch.Tensor], q: torch.Tensor, n_leaves
     return xs
 
 
-def check_leaf_outputs(label: str, x: torch.Tensor, metric: torch.Tensor, force: torch.Tensor) -> None:
-    """Validate the RMP of the leaf called ``label``: ``M (B, m, m)`` and ``f (B, m)`` for ``x (B, m)``."""
+def check_leaf_outputs(
+    label: str, x: torch.Tensor, metric: torch.Tensor, force: torch.Tensor, *, diagonal: bool = False
+) -> None:
+    """Validate the RMP of the leaf called ``label``: ``M (B, m, m)`` (``diagonal``: its diagonal
+    ``(B, m)``) and ``f (B, m)`` for ``x (B, m)``."""
     batch, dim = x.shape
-    if not isinstance(metric, torch.Tensor) or tuple(metric.shape) != (batch, dim, dim):
+    expected = (batch, dim) if diagonal else (batch, dim, dim)
+    if not isinstance(metric, torch.Tensor) or tuple(metric.shape) != expected:
         shape = tuple(metric.shape) if isinstance(metric, torch.Tensor) else type(metric).__name__
-        raise ValueError(f"{label} must return M of shape ({batch}, {dim}, {dim}), got {shape}")
+        what = "the diagonal of M" if diagonal else "M"
+        raise ValueError(f"{label} must return {what} of shape {expected}, got {shape}")
     if not isinstance(force, torch.Tensor) or tuple(force.shape) != (batch, dim):
         shape = tuple(force.shape) if isinstance(force, torch.Tensor) else type(force).__name__
         raise ValueError(f"{label} must return f of shape ({batch}, {dim}), got {shape}")
@@ -98,14 +110,27 @@ def check_leaf_rmp(index: int, leaf: object) -> None:
 
 
 def evaluate_leaves(
-    leaf_rmps: Sequence[LeafRMP], xs: Sequence[torch.Tensor], xds: Sequence[torch.Tensor]
+    leaf_rmps: Sequence[LeafRMP], xs: Sequence[torch.Tensor], xds: Sequence[torch.Tensor], *, structured: bool = True
 ) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
-    """``rmp_eval`` of Algorithm 1: each leaf RMP at its leaf state, checked for shape."""
+    """``rmp_eval`` of Algorithm 1: each leaf RMP at its leaf state, checked for shape.
+
+    :param structured: where a leaf has ``diagonal_rmp`` (see :data:`LeafRMP`), return its metric
+        as the diagonal ``(B, m)``; ``False``: every metric dense ``(B, m, m)``.
+    :return: the metrics (``(B, m, m)`` or ``(B, m)``) and forces ``(B, m)``.
+    """
     metrics, forces = [], []
     for index, (leaf, x, xd) in enumerate(zip(leaf_rmps, xs, xds, strict=True)):
         check_leaf_rmp(index, leaf)
-        metric, force = leaf(x, xd)
-        check_leaf_outputs(f"leaf_rmps[{index}]", x, metric, force)
+        diagonal_rmp = getattr(leaf, "diagonal_rmp", None) if structured else None
+        metric, force = leaf(x, xd) if diagonal_rmp is None else diagonal_rmp(x, xd)
+        check_leaf_outputs(f"leaf_rmps[{index}]", x, metric, force, diagonal=diagonal_rmp is not None)
         metrics.append(metric)
         forces.append(force)
     return metrics, forces
+
+
+def metric_vector_product(metric: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
+    """``M v (B, m)`` for a metric from :func:`evaluate_leaves`: dense ``(B, m, m)`` or diagonal ``(B, m)``."""
+    if metric.dim() == 2:
+        return metric * vector
+    return torch.einsum("bmn,bn->bm", metric, vector)

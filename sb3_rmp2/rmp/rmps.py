@@ -103,6 +103,11 @@ class CollisionBarrier(nn.Module):
 
     def forward(self, z: torch.Tensor, zd: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """:param z: distances ``(B, m)``. :param zd: their rates ``(B, m)``. :return: ``M (B, m, m)``, ``f (B, m)``."""
+        metric, force = self.diagonal_rmp(z, zd)
+        return diagonal_metric(metric), force
+
+    def diagonal_rmp(self, z: torch.Tensor, zd: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`forward` with the metric as its diagonal ``(B, m)`` (what the solver calls)."""
         speed = zd.clamp(-self.max_speed, self.max_speed)
         approach = speed.clamp(max=0.0)  # min(0, zd)
         distance = (z + self.lookahead * approach if self.lookahead else z).clamp(min=self.min_distance)
@@ -112,7 +117,7 @@ class CollisionBarrier(nn.Module):
         rate = approach if self.coast_when_leaving else speed  # the curvature term's; coasting: no push while leaving
         acceleration = 4.0 * self.alpha / (distance**2 * metric_gain) + 2.0 * gain * rate**2 / (metric_gain * distance)
         acceleration = acceleration.clamp(-self.max_acceleration, self.max_acceleration)
-        return diagonal_metric(metric), metric * acceleration
+        return metric, metric * acceleration
 
 
 class Damping(nn.Module):
@@ -132,6 +137,10 @@ class Damping(nn.Module):
         """:param x: ``(B, m)``. :param xd: ``(B, m)``. :return: ``M (B, m, m)``, ``f (B, m)``."""
         metric = self.mass * torch.eye(x.shape[1], dtype=x.dtype, device=x.device).expand(x.shape[0], -1, -1)
         return metric, -self.mass * self.gain * xd
+
+    def diagonal_rmp(self, x: torch.Tensor, xd: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`forward` with the metric as its diagonal ``(B, m)`` (what the solver calls)."""
+        return torch.full_like(xd, self.mass), -self.mass * self.gain * xd
 
 
 class VelocityCap(nn.Module):
@@ -173,9 +182,14 @@ class VelocityCap(nn.Module):
 
     def forward(self, x: torch.Tensor, xd: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """:param x: ``(B, m)`` (unused). :param xd: ``(B, m)``. :return: ``M (B, m, m)``, ``f (B, m)``."""
+        weight, force = self.diagonal_rmp(x, xd)
+        return diagonal_metric(weight), force
+
+    def diagonal_rmp(self, x: torch.Tensor, xd: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`forward` with the metric as its diagonal ``(B, m)`` (what the solver calls)."""
         excess = (xd.abs() - self.soft_speed).clamp(min=0.0, max=self.max_excess)
         weight = self.mass * (excess / self.band) ** 2
-        return diagonal_metric(weight), -weight * self.gain * torch.sign(xd) * excess
+        return weight, -weight * self.gain * torch.sign(xd) * excess
 
 
 class GoalAttractor(nn.Module):
@@ -528,10 +542,22 @@ class MaskedRMP:
     def __init__(self, rmp: LeafRMP, active: torch.Tensor) -> None:
         self.rmp = rmp
         self.active = active
+        if hasattr(rmp, "diagonal_rmp"):  # a diagonal leaf stays one when masked
+            self.diagonal_rmp = self._masked_diagonal_rmp
+
+    def _coordinates_active(self, force: torch.Tensor) -> torch.Tensor:
+        return self.active if self.active.dim() == 2 else self.active.unsqueeze(1).expand_as(force)
 
     def __call__(self, x: torch.Tensor, xd: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         metric, force = self.rmp(x, xd)
-        active = self.active if self.active.dim() == 2 else self.active.unsqueeze(1).expand_as(force)
+        active = self._coordinates_active(force)
         both = active.unsqueeze(2) & active.unsqueeze(1)  # (B, m, m): row and column active
         zero = torch.zeros((), dtype=force.dtype, device=force.device)
         return torch.where(both, metric, zero), torch.where(active, force, zero)
+
+    def _masked_diagonal_rmp(self, x: torch.Tensor, xd: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The masked RMP with its metric as the diagonal ``(B, m)``, for a wrapped diagonal leaf."""
+        metric, force = self.rmp.diagonal_rmp(x, xd)
+        active = self._coordinates_active(force)
+        zero = torch.zeros((), dtype=force.dtype, device=force.device)
+        return torch.where(active, metric, zero), torch.where(active, force, zero)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import torch
 
-__all__ = ["distance_to_circles", "safe_norm"]
+__all__ = ["distance_to_circles", "safe_norm", "traced_constant"]
 
 
 def safe_norm(x: torch.Tensor, dim: int = -1) -> torch.Tensor:
@@ -31,3 +31,22 @@ def distance_to_circles(points: torch.Tensor, centers: torch.Tensor, radii: torc
     if points.dim() == 2:
         return safe_norm(points.unsqueeze(1) - centers) - radii
     return safe_norm(points.unsqueeze(2) - centers.unsqueeze(1)) - radii.unsqueeze(1)
+
+
+def traced_constant(constant: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
+    """``constant`` as a function of ``like`` with zero derivative, while ``torch.compile`` traces;
+    ``constant`` itself otherwise.
+
+    Why: in a compiled forward-mode solve, a constant tensor contracted with a dual tensor (einsum,
+    matmul) gets a storage-less "efficient zero" tangent, which Inductor then reads as memory: the
+    compiled Panda solve crashed the process (segmentation fault, torch 2.13); broadcast products
+    with a constant failed to trace ("more than one element of the written-to tensor refers to a
+    single memory location"). Tied to ``like``, the tangent is an ordinary tensor of zeros. Eager
+    and under plain autograd, nothing changes and nothing is added to the hot path.
+
+    :param constant: any shape, in ``like``'s dtype and device.
+    :param like: a tensor of the task map (e.g. ``q (B, d)``).
+    """
+    if not torch.compiler.is_compiling():
+        return constant
+    return constant + like.flatten()[:1].reshape((1,) * constant.dim()) * 0

@@ -25,7 +25,7 @@ from sb3_rmp2.envs.spec import PandaSpec
 from sb3_rmp2.rmp.contract import LeafRMP, TaskMap, bind_goal_rmp
 from sb3_rmp2.rmp.rmps import CollisionBarrier, MaskedRMP, VelocityCap
 from sb3_rmp2.robots.collision_spheres import link_spheres
-from sb3_rmp2.robots.kinematic_tree import KinematicTree
+from sb3_rmp2.robots.kinematic_tree import AttachedPoints, KinematicTree
 from sb3_rmp2.robots.reaching import ReachingGraph
 from sb3_rmp2.robots.registry import Robot, register_robot
 from sb3_rmp2.robots.urdf import URDFTree, read_urdf
@@ -133,17 +133,19 @@ class PandaGraph(ReachingGraph):
         super().__init__(spec, goal_rmp, goal_rmp_kwargs, barrier_kwargs, damping_kwargs, **solver_options)
         tree = panda_urdf()
         self.kinematics = KinematicTree(tree, PANDA_ARM_JOINTS, held=PANDA_FINGERS)
-        self.end_effector = self.kinematics.link_index(PANDA_END_EFFECTOR)
         spheres = link_spheres(tree, dict(PANDA_SPHERES if sphere_counts is None else sphere_counts))
         links = [link for link, (centers, _) in spheres.items() for _ in centers]
-        self.sphere_links = tuple(self.kinematics.link_index(link) for link in links)
-        self.register_buffer(
-            "sphere_centers", torch.cat([torch.as_tensor(c) for c, _ in spheres.values()]).double(), persistent=False
+        sphere_centers = torch.cat([torch.as_tensor(c) for c, _ in spheres.values()]).double().reshape(-1, 3)
+        # The end effector first, then the sphere centres: one batched placement for all of them.
+        self.points = AttachedPoints(
+            self.kinematics, [PANDA_END_EFFECTOR, *links], torch.cat((torch.zeros(1, 3, dtype=torch.float64), sphere_centers))
         )
         self.register_buffer(
             "sphere_radii", torch.cat([torch.as_tensor(r) for _, r in spheres.values()]).double(), persistent=False
         )
-        self.register_buffer("floor_spheres", torch.tensor([link not in FLOOR_FREE_LINKS for link in links]), persistent=False)
+        # Indices, not a mask: a boolean index has a data-dependent shape, which torch.compile cannot trace.
+        floor_spheres = [index for index, link in enumerate(links) if link not in FLOOR_FREE_LINKS]
+        self.register_buffer("floor_spheres", torch.tensor(floor_spheres, dtype=torch.long), persistent=False)
         self.register_buffer("self_collision_spheres", sphere_pairs(links, self_collision_pairs), persistent=False)
         lower_limits = PANDA_WRIST_CLEARANCE if joint_lower_limits is None else joint_lower_limits
         self.register_buffer("lower", raised_limits(self.kinematics, lower_limits), persistent=False)
@@ -153,28 +155,26 @@ class PandaGraph(ReachingGraph):
     def build(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, TaskMap, list[LeafRMP]]:
         c = self.context(observation)
         dtype = observation.dtype
-        sphere_centers = self.sphere_centers.to(dtype)
         sphere_radii = self.sphere_radii.to(dtype)
         lower, upper = self.lower.to(dtype), self.kinematics.upper.to(dtype)
-        links = list(self.sphere_links)
         floor = self.floor_spheres
         first, second = self.self_collision_spheres
         pair_radii = sphere_radii[first] + sphere_radii[second]
         self_collision = len(pair_radii) > 0  # a leaf of dimension 0 would be refused
 
         def task_map(q: torch.Tensor) -> list[torch.Tensor]:
-            positions, rotations = self.kinematics(q)
-            spheres = positions[:, links] + (rotations[:, links] @ sphere_centers.unsqueeze(-1)).squeeze(-1)  # (B, S, 3)
+            points = self.points(self.kinematics.anchor_frames(q))  # (B, 1 + S, 3)
+            end_effector, spheres = points[:, 0], points[:, 1:]  # (B, 3), (B, S, 3)
             gaps = (spheres.unsqueeze(2) - c.centers.unsqueeze(1)).norm(dim=-1) - c.radii.unsqueeze(1)
             obstacle_distances = gaps - sphere_radii[:, None]  # (B, S, K)
             floor_heights = spheres[:, floor, 2] - sphere_radii[floor]  # (B, S_floor)
             limits = torch.cat((q - lower, upper - q), dim=1)  # (B, 2 * 7)
-            outputs = [positions[:, self.end_effector], obstacle_distances.flatten(1), floor_heights, limits, q, q]
+            outputs = [end_effector, obstacle_distances.flatten(1), floor_heights, limits, q, q]
             if self_collision:
                 outputs.append((spheres[:, first] - spheres[:, second]).norm(dim=-1) - pair_radii)  # (B, P)
             return outputs
 
-        sphere_count = len(links)
+        sphere_count = len(sphere_radii)
         active = c.active.unsqueeze(1).expand(-1, sphere_count, -1).flatten(1)
         leaves = [
             bind_goal_rmp(self.goal_rmp, c.goal, c.centers, c.radii, c.active),

@@ -6,6 +6,8 @@ from collections.abc import Sequence
 
 import torch
 
+from sb3_rmp2.rmp.contract import metric_vector_product
+
 __all__ = ["pullback_explicit"]
 
 
@@ -18,7 +20,8 @@ def pullback_explicit(
     """``M_r = sum_i J_i^T M_i J_i`` and ``f_r = sum_i J_i^T (f_i - M_i c_i)``.
 
     :param jacobians: ``J_i (B, m_i, d)``.
-    :param metrics: ``M_i (B, m_i, m_i)``.
+    :param metrics: ``M_i (B, m_i, m_i)``, or its diagonal ``(B, m_i)`` (then ``J^T diag(m) J``
+        is one product of ``(B, d, m)`` and ``(B, m, d)``, no ``m x m`` matrix).
     :param forces: ``f_i (B, m_i)``.
     :param curvatures: ``c_i = Jdot_i qd (B, m_i)``.
     :return: ``M_r (B, d, d)``, ``f_r (B, d)``.
@@ -26,7 +29,11 @@ def pullback_explicit(
     root_metric = 0
     root_force = 0
     for jacobian, metric, force, curvature in zip(jacobians, metrics, forces, curvatures, strict=True):
-        root_metric = root_metric + torch.einsum("bmk,bmn,bnl->bkl", jacobian, metric, jacobian)
-        corrected_force = force - torch.einsum("bmn,bn->bm", metric, curvature)
+        if metric.dim() == 2:
+            weighted = jacobian * metric.unsqueeze(-1)  # diag(m) J
+        else:
+            weighted = metric @ jacobian
+        root_metric = root_metric + jacobian.transpose(1, 2) @ weighted
+        corrected_force = force - metric_vector_product(metric, curvature)
         root_force = root_force + torch.einsum("bmk,bm->bk", jacobian, corrected_force)
     return root_metric, root_force

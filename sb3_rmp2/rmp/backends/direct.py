@@ -38,7 +38,8 @@ def direct_root_rmp(
         jacobians = [explicit_jacobian(x, q_state) for x in xs]
         xds = [torch.einsum("bmd,bd->bm", jacobian, qd) for jacobian in jacobians]
         curvatures = [torch.einsum("bmd,bd->bm", explicit_jacobian(xd, q_state), qd) for xd in xds]
-        metrics, forces = evaluate_leaves(leaf_rmps, xs, xds)
+        # Dense metrics: the reference does not use the structure the fast backends exploit.
+        metrics, forces = evaluate_leaves(leaf_rmps, xs, xds, structured=False)
         root_metric, root_force = pullback_explicit(jacobians, metrics, forces, curvatures)
     if not keep_graph:
         root_metric, root_force = root_metric.detach(), root_force.detach()

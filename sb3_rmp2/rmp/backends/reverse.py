@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import torch
 
-from sb3_rmp2.rmp.contract import LeafRMP, TaskMap, check_task_map_outputs, evaluate_leaves
+from sb3_rmp2.rmp.contract import LeafRMP, TaskMap, check_task_map_outputs, evaluate_leaves, metric_vector_product
 
 __all__ = ["gradient_or_zeros", "reverse_jvp", "reverse_root_rmp"]
 
@@ -82,11 +82,10 @@ def reverse_root_rmp(
         xs_jac = check_task_map_outputs(task_map(q_jac), q, n_leaves)
         xs_mirror = check_task_map_outputs(task_map(q_mirror), q, n_leaves)
         metric_product = sum(
-            (x * torch.einsum("bmn,bn->bm", metric, x_m)).sum()
-            for x, metric, x_m in zip(xs_jac, metrics, xs_mirror, strict=True)
+            (x * metric_vector_product(metric, x_m)).sum() for x, metric, x_m in zip(xs_jac, metrics, xs_mirror, strict=True)
         )
         force_product = sum(
-            (x * (force - torch.einsum("bmn,bn->bm", metric, c))).sum()
+            (x * (force - metric_vector_product(metric, c))).sum()
             for x, metric, force, c in zip(xs_jac, metrics, forces, curvatures, strict=True)
         )
         pulled_metric = gradient_or_zeros(metric_product, q_jac, create_graph=True)  # sum J^T M x'
