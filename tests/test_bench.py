@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 import pytest
 
@@ -121,3 +123,20 @@ def test_point_reach_failures_sorts_failed_episodes_by_where_they_ended(tmp_path
     no_barrier = '{"barrier_kwargs": {"max_metric": 0.0}}'
     failures.main(["--graph", "attractor", "--graph-kwargs", no_barrier, "--variant", "ood", "--episodes", "8"])
     assert "collided 0 of 8" not in capsys.readouterr().out
+
+
+def test_panda_speed_benchmark_prints_its_table(capsys):
+    pytest.importorskip("pybullet")
+    from sb3_rmp2.bench import panda_speed
+
+    rows = panda_speed.main(["--batches", "2", "--grad-batches", "2", "--skip-compiled"])
+    assert set(rows) == {("eager, no grad", 2), ("eager, forward + backward", 2)}
+    assert all(row["seconds"] > 0 for row in rows.values())
+    assert "| 2 | - | " in capsys.readouterr().out  # no official column without --official
+
+
+def test_panda_speed_benchmark_says_when_the_official_process_fails(tmp_path):
+    from sb3_rmp2.bench import panda_speed
+
+    with pytest.raises(RuntimeError, match="the official RMP² process failed"):
+        panda_speed.official_seconds(sys.executable, str(tmp_path), [1])  # no checkout there

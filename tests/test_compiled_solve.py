@@ -165,7 +165,7 @@ def test_the_planar_arm_compiles_and_equals_reverse():
     reverse = PlanarArmGraph(backend="reverse")
     reverse.load_state_dict(compiled.state_dict())
     with warnings.catch_warnings():
-        warnings.filterwarnings("error", message="torch.compile failed")
+        warnings.filterwarnings("error", message=".*torch.compile failed")
         with torch.no_grad():
             torch.testing.assert_close(compiled(obs), reverse(obs), rtol=1e-6, atol=1e-7)
         compiled(obs).square().sum().backward()

@@ -235,3 +235,43 @@ def test_attached_points_are_placed_by_their_links_frames(panda):
     torch.testing.assert_close(points(kinematics.anchor_frames(q)), expected, rtol=0, atol=1e-12)
     with pytest.raises(ValueError, match=r"offsets must have shape \(5, 3\)"):
         AttachedPoints(kinematics, links, offsets[:4])
+
+
+@pytest.mark.slow  # two compiles of the Panda solve (no grad, then with grad): ~4 min on 2 cores
+def test_the_panda_graph_compiles_and_equals_the_eager_reverse_solve(panda):
+    """The Panda graph fell back to eager on every compile (a boolean-mask index, then a crash in
+    Inductor's code for constants of the forward-mode kinematics); compiled it equals the eager
+    reverse solve to round-off in actions and in gradients to every parameter (float64)."""
+    import warnings
+
+    from sb3_rmp2.robots.panda import PandaGraph
+
+    torch.manual_seed(0)
+    compiled = PandaGraph(goal_rmp="residual", compile_solve=True, max_action=None).double()
+    reverse = PandaGraph(goal_rmp="residual", backend="reverse", max_action=None).double()
+    reverse.load_state_dict(compiled.state_dict())
+    observation = panda_observations(5)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("error", message=".*torch.compile failed")
+        with torch.no_grad():
+            torch.testing.assert_close(compiled(observation), reverse(observation), rtol=1e-9, atol=1e-9)
+        compiled(observation).square().sum().backward()
+    reverse(observation).square().sum().backward()
+    for (name, mine), theirs in zip(compiled.named_parameters(), reverse.parameters(), strict=True):
+        assert theirs.grad.abs().max() > 0, name
+        torch.testing.assert_close(mine.grad, theirs.grad, rtol=1e-9, atol=1e-9, msg=name)
+    assert compiled.compile_solve is True  # nothing failed and fell back
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_the_panda_graph_runs_on_cuda_as_on_the_cpu(panda):
+    from sb3_rmp2.robots.panda import PandaGraph
+
+    torch.manual_seed(0)
+    graph = PandaGraph(goal_rmp="residual", compile_solve=False)
+    observation = panda_observations(8).float()
+    with torch.no_grad():
+        on_cpu = graph(observation)
+        on_cuda = graph.to("cuda")(observation.to("cuda"))
+    assert on_cuda.device.type == "cuda"
+    torch.testing.assert_close(on_cuda.cpu(), on_cpu, rtol=1e-6, atol=1e-6)

@@ -218,6 +218,30 @@ def test_compile_failure_falls_back_to_eager_with_a_warning(monkeypatch):
     assert graph.compile_solve is False and graph(obs).shape == (3, 2)
 
 
+def test_a_failed_compile_says_one_line_and_where_the_full_trace_goes(monkeypatch, capsys):
+    from sb3_rmp2.rmp.graph import COMPILE_TRACE_VARIABLE
+
+    def broken_compile(function, **kwargs):
+        def fail(*args):
+            raise RuntimeError("Dynamo failed to run FX node with fake tensors\n" + "  internal detail\n" * 40)
+
+        return fail
+
+    monkeypatch.setattr(torch, "compile", broken_compile)
+    obs = torch.as_tensor(observations(2))
+    for trace in (False, True):
+        if trace:
+            monkeypatch.setenv(COMPILE_TRACE_VARIABLE, "1")
+        with pytest.warns(UserWarning) as record:
+            PointReachGraph(compile_solve=True)(obs)
+        (message,) = [str(warning.message) for warning in record if "torch.compile failed" in str(warning.message)]
+        assert "\n" not in message and len(message) < 400
+        assert message.startswith("PointReachGraph: torch.compile failed (RuntimeError: Dynamo failed to run FX node")
+        assert "running eagerly" in message and COMPILE_TRACE_VARIABLE in message
+        printed = capsys.readouterr().err
+        assert ("internal detail" in printed) == trace
+
+
 @pytest.mark.parametrize("failing_call", [2, 3])
 def test_a_compile_failure_on_a_later_call_warns_and_falls_back(monkeypatch, failing_call):
     calls = []

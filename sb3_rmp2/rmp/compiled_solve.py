@@ -23,6 +23,9 @@ __all__ = ["CompiledSolve", "compiler_available"]
 
 SolveFunction = Callable[[torch.Tensor], torch.Tensor]
 
+INFERENCE_OPTIONS = {"cpp_wrapper": True}
+"""Inductor options of the compiled solve without gradients (see :meth:`CompiledSolve.compiled`)."""
+
 
 @functools.cache  # asked before every eager call of an auto graph; the answer does not change
 def compiler_available() -> bool:
@@ -54,9 +57,24 @@ class CompiledSolve:
         # Static shapes: forward-mode AD specialises the batch size of its dual tensors anyway
         # (torch 2.13 adds a guard "batch == 32" at the first broadcast), so dynamic=True
         # recompiled every new batch size all the same, in 18 s instead of 11 s (first_call).
-        self.compiled = torch.compile(solve, dynamic=False)
+        self.solve = solve
+        self._compiled: dict[bool, SolveFunction] = {}
         self.eager_solve = eager_solve
         self.backward_failed = False
+
+    def compiled(self, observation: torch.Tensor) -> torch.Tensor:
+        """The compiled solve of the current grad mode, compiled at its first call.
+
+        Calls without gradients (rollouts, a control loop) run code whose wrapper is C++
+        (Inductor's ``cpp_wrapper``): the Python wrapper of the compiled Panda solve cost more than
+        its kernels, 2.5 ms against 0.96 ms a call at B = 1 (docs/benchmarks.md). Calls with
+        gradients keep the Python wrapper, whose backward AOTAutograd pairs with it."""
+        inference = not torch.is_grad_enabled()
+        function = self._compiled.get(inference)
+        if function is None:
+            options = INFERENCE_OPTIONS if inference else None
+            function = self._compiled[inference] = torch.compile(self.solve, dynamic=False, options=options)
+        return function(observation)
 
     def trainable_parameters(self) -> list[nn.Parameter]:
         return [parameter for parameter in self.parameters if parameter.requires_grad]

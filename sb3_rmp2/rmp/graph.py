@@ -11,7 +11,11 @@ from __future__ import annotations
 import abc
 import contextlib
 import functools
+import logging
+import os
+import sys
 import time
+import traceback
 import warnings
 
 import torch
@@ -21,7 +25,26 @@ from sb3_rmp2.rmp.compiled_solve import CompiledSolve, compiler_available
 from sb3_rmp2.rmp.contract import LeafRMP, TaskMap
 from sb3_rmp2.rmp.solver import BACKENDS, rmp2
 
-__all__ = ["COMPILED_BACKEND", "EAGER_BACKEND", "RMPGraph"]
+__all__ = ["COMPILED_BACKEND", "COMPILE_TRACE_VARIABLE", "EAGER_BACKEND", "RMPGraph", "compile_failure_message"]
+
+LOGGER = logging.getLogger(__name__)
+COMPILE_TRACE_VARIABLE = "SB3_RMP2_COMPILE_TRACE"
+"""Set (to anything) to print the full traceback of a failed compile to stderr; it is also logged
+at DEBUG level to the ``sb3_rmp2.rmp.graph`` logger."""
+
+
+def compile_failure_message(graph_name: str, error: BaseException) -> str:
+    """The one line a failed compile warns with: which graph, why in a few words, what happens
+    now, and where the full trace goes. (torch.compile's own messages run to dozens of lines.)"""
+    lines = [line.strip() for line in str(error).splitlines() if line.strip()]
+    reason = lines[0] if lines else "no message"
+    if len(reason) > 160:
+        reason = reason[:157] + "..."
+    return (
+        f"{graph_name}: torch.compile failed ({type(error).__name__}: {reason}); running eagerly from now on "
+        f"(full trace: set {COMPILE_TRACE_VARIABLE}=1, or log 'sb3_rmp2' at DEBUG)"
+    )
+
 
 EAGER_BACKEND = "reverse"
 """The eager backend of ``backend="auto"``: the fastest eager one at the envs' batch sizes."""
@@ -217,7 +240,10 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
         try:
             action = self._compiled(observation)
         except Exception as error:  # torch.compile can fail for want of a compiler toolchain, or on a new graph
-            warnings.warn(f"torch.compile failed ({type(error).__name__}: {error}); running eagerly", stacklevel=3)
+            warnings.warn(compile_failure_message(type(self).__name__, error), stacklevel=3)
+            LOGGER.debug("torch.compile of %s failed", type(self).__name__, exc_info=error)
+            if os.environ.get(COMPILE_TRACE_VARIABLE):
+                traceback.print_exception(error, file=sys.stderr)
             self.compile_solve = False
             self._compiled = None
             return self.solve(observation)

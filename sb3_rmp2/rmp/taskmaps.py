@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import torch
 
-__all__ = ["distance_to_circles", "safe_norm", "traced_constant"]
+__all__ = ["distance_to_circles", "fusable_matmul", "safe_norm", "traced_constant"]
 
 
 def safe_norm(x: torch.Tensor, dim: int = -1) -> torch.Tensor:
@@ -50,3 +50,16 @@ def traced_constant(constant: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
     if not torch.compiler.is_compiling():
         return constant
     return constant + like.flatten()[:1].reshape((1,) * constant.dim()) * 0
+
+
+def fusable_matmul(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """``a @ b`` for small matrices (``(..., n, k) @ (..., k, p)``), written so that ``torch.compile``
+    fuses it with its neighbours: under compile a broadcast product and a sum, eagerly ``a @ b``.
+
+    Why: Inductor leaves every matmul to an external kernel call; in the compiled Panda solve
+    (forward-mode AD of the kinematics' 4 x 4 products, vectorised over 7 directions) they were
+    ~80 calls of ~6 us each, most of a B = 1 solve. As elementwise loops they fuse.
+    """
+    if not torch.compiler.is_compiling():
+        return a @ b
+    return (a.unsqueeze(-1) * b.unsqueeze(-3)).sum(-2)

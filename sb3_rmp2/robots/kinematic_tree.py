@@ -20,7 +20,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from sb3_rmp2.rmp.taskmaps import traced_constant
+from sb3_rmp2.rmp.taskmaps import fusable_matmul, traced_constant
 from sb3_rmp2.robots.urdf import URDFTree
 
 __all__ = ["AttachedPoints", "KinematicTree", "rotation_about_axis", "rpy_matrix"]
@@ -157,7 +157,8 @@ class KinematicTree(nn.Module):
         # The rotation of each joint's child frame in its parent anchor's frame, (B, n, 3, 3):
         # P + sin(q) (P K) + (1 - cos(q)) (P K^2), as one contraction with the constants.
         weights = torch.stack((torch.ones_like(coordinates), coordinates.sin(), 1 - coordinates.cos()), dim=-1)
-        rotations = torch.einsum("bnk,nkij->bnij", weights, traced_constant(self.rotation_terms.to(dtype), q))
+        terms = traced_constant(self.rotation_terms.to(dtype), q)  # (n, 3, 3, 3)
+        rotations = fusable_matmul(weights.unsqueeze(-2), terms.flatten(-2)).unflatten(-1, (3, 3)).squeeze(-3)
         translations = self.pre_translations.to(dtype).expand(q.shape[0], -1, -1)  # (B, n, 3)
         if self.has_prismatic:
             translations = translations + self.slide_directions.to(dtype) * coordinates[..., None]
@@ -166,7 +167,7 @@ class KinematicTree(nn.Module):
         local = torch.cat((local, bottom), dim=-2)  # (B, n, 4, 4) homogeneous: one product per joint below
         frames = [torch.eye(4, dtype=dtype, device=q.device).expand(q.shape[0], 4, 4)]
         for index, parent in enumerate(self.anchor_parents):
-            frames.append(local[:, index] if parent == 0 else frames[parent] @ local[:, index])
+            frames.append(local[:, index] if parent == 0 else fusable_matmul(frames[parent], local[:, index]))
         return torch.stack(frames, dim=1)
 
     def forward(self, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -195,5 +196,5 @@ class AttachedPoints(nn.Module):
         self.register_buffer("in_anchor", in_anchor, persistent=False)
 
     def forward(self, frames: torch.Tensor) -> torch.Tensor:
-        offsets = traced_constant(self.in_anchor.to(frames.dtype), frames)
-        return torch.einsum("bpij,pj->bpi", frames[:, list(self.anchors), :3], offsets)
+        offsets = traced_constant(self.in_anchor.to(frames.dtype), frames)  # (P, 4)
+        return fusable_matmul(frames[:, list(self.anchors), :3], offsets.unsqueeze(-1)).squeeze(-1)
