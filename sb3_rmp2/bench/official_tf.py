@@ -86,13 +86,19 @@ print(json.dumps(results))
 """
 
 
-def official_seconds(python: str, official: str, scenes: dict) -> dict:
+def run_official_child(child: str, python: str, official: str, payload: object) -> dict:
+    """Run the script ``child`` in ``python`` with the checkout path ``official`` as its argument and
+    ``payload`` as JSON on its standard input; return the JSON of its last line of output."""
     result = subprocess.run(
-        [python, "-c", OFFICIAL_CHILD, official], input=json.dumps(scenes), capture_output=True, text=True, check=False
+        [python, "-c", child, official], input=json.dumps(payload), capture_output=True, text=True, check=False
     )
     if result.returncode != 0:
         raise RuntimeError(f"the official RMP² process failed:\n{result.stderr[-3000:]}")
     return json.loads(result.stdout.strip().splitlines()[-1])
+
+
+def official_seconds(python: str, official: str, scenes: dict) -> dict:
+    return run_official_child(OFFICIAL_CHILD, python, official, scenes)
 
 
 def ours(batch: int):

@@ -28,8 +28,6 @@ from __future__ import annotations
 
 import argparse
 import functools
-import json
-import subprocess
 import sys
 import time
 from collections.abc import Callable
@@ -37,6 +35,7 @@ from collections.abc import Callable
 import numpy as np
 import torch
 
+from sb3_rmp2.bench.official_tf import run_official_child
 from sb3_rmp2.bench.solver import median_seconds
 
 OFFICIAL_CHILD = r"""
@@ -71,12 +70,8 @@ print(json.dumps(results))
 
 def official_seconds(python: str, official: str, batches: list[int]) -> dict[int, dict]:
     """``{batch: {"seconds", "first", "finite"}}`` of the official franka graph, run by ``python``."""
-    result = subprocess.run(
-        [python, "-c", OFFICIAL_CHILD, official], input=json.dumps(batches), capture_output=True, text=True, check=False
-    )
-    if result.returncode != 0:
-        raise RuntimeError(f"the official RMP² process failed:\n{result.stderr[-3000:]}")
-    return {int(batch): row for batch, row in json.loads(result.stdout.strip().splitlines()[-1]).items()}
+    rows = run_official_child(OFFICIAL_CHILD, python, official, batches)
+    return {int(batch): row for batch, row in rows.items()}
 
 
 def panda_observations(batch: int, seed: int = 0) -> torch.Tensor:
