@@ -275,3 +275,26 @@ def test_the_panda_graph_runs_on_cuda_as_on_the_cpu(panda):
         on_cuda = graph.to("cuda")(observation.to("cuda"))
     assert on_cuda.device.type == "cuda"
     torch.testing.assert_close(on_cuda.cpu(), on_cpu, rtol=1e-6, atol=1e-6)
+
+
+def test_prismatic_revolute_and_held_joints_by_hand(tmp_path):
+    """a -(revolute z, at x = 1)-> b -(prismatic x)-> c -(held revolute z, at x = 0.5)-> d."""
+    joints = (
+        '<joint name="turn" type="revolute"><parent link="a"/><child link="b"/><origin xyz="1 0 0"/>'
+        '<axis xyz="0 0 1"/><limit lower="-3" upper="3" velocity="1"/></joint>'
+        '<joint name="slide" type="prismatic"><parent link="b"/><child link="c"/>'
+        '<axis xyz="1 0 0"/><limit lower="0" upper="1" velocity="1"/></joint>'
+        '<joint name="wrist" type="continuous"><parent link="c"/><child link="d"/><origin xyz="0.5 0 0"/>'
+        '<axis xyz="0 0 1"/></joint>'
+    )
+    path = tmp_path / "slider.urdf"
+    path.write_text(f'<robot name="r"><link name="a"/><link name="b"/><link name="c"/><link name="d"/>{joints}</robot>')
+    kinematics = KinematicTree(read_urdf(path), ["slide", "turn"], held={"wrist": torch.pi / 2})  # q's order differs
+    q = torch.tensor([[0.3, torch.pi / 2]], dtype=torch.float64)  # slide 0.3, turn 90 degrees
+    positions, rotations = kinematics(q)
+    # b at (1, 0, 0) turned to face +y; c 0.3 along b's x (= +y); d 0.5 further, turned another 90 degrees.
+    expected = {"b": (1.0, 0.0, 0.0), "c": (1.0, 0.3, 0.0), "d": (1.0, 0.8, 0.0)}
+    for link, position in expected.items():
+        torch.testing.assert_close(positions[0, kinematics.link_index(link)], torch.tensor(position, dtype=torch.float64))
+    x_of_d = rotations[0, kinematics.link_index("d")] @ torch.tensor([1.0, 0.0, 0.0], dtype=torch.float64)
+    torch.testing.assert_close(x_of_d, torch.tensor([-1.0, 0.0, 0.0], dtype=torch.float64), atol=1e-12, rtol=0)
