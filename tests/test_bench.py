@@ -140,3 +140,11 @@ def test_panda_speed_benchmark_says_when_the_official_process_fails(tmp_path):
 
     with pytest.raises(RuntimeError, match="the official RMP² process failed"):
         panda_speed.official_seconds(sys.executable, str(tmp_path), [1])  # no checkout there
+
+
+def test_a_whole_run_is_put_together_from_first_eager_compiling_and_steady_iterations():
+    from sb3_rmp2.bench.training_speed import whole_run_seconds
+
+    row = dict(first=50.0, before_switch=[10.0, 10.0], switch=[200.0, 100.0], steady=30.0)
+    assert whole_run_seconds(row, 100) == 50 + 20 + 300 + 95 * 30
+    assert whole_run_seconds(dict(first=5.0, before_switch=[], steady=2.0), 10) == 5 + 9 * 2

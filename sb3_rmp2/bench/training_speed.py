@@ -5,9 +5,11 @@ builds each model exactly as ``train.py`` does with its defaults (32 robots x 10
 iteration; NPG: 10 CG steps, value fit 10 epochs of 128; PPO: 10 epochs of minibatch 400) and
 trains it one iteration at a time, in one process on one torch thread, the policies one after
 another. For RMP2Policy (``backend="auto"``) it trains until the graph has switched to the
-compiled solve, then times ``--iterations`` more (the first of which compile). Printed per row: the first iteration, the
-eager iterations before the switch (mean), the two iterations in which it compiled, and the
-steady state (median), iteration times relative to MlpPolicy's steady state.
+compiled solve, then on until an iteration compiles nothing (Dynamo's count of compiled graphs
+tells), then times ``--iterations`` more. Printed per row: the first iteration, the eager
+iterations before the switch (mean), the iterations in which it compiled (count and total), the
+steady state (median), and a whole run of ``--run-iterations`` put together from those parts
+(first + eager + compiling + steady x the rest), relative to MlpPolicy's.
 """
 
 from __future__ import annotations
@@ -51,30 +53,57 @@ def measure(algorithm: str, env_id: str, iterations: int, max_switch_iterations:
         while not graph.uses_compiled_solve() and len(rows["RMP2Policy"]["before_switch"]) < max_switch_iterations:
             rows["RMP2Policy"]["before_switch"] += iteration_times(rmp2, steps, 1)
             rows["MlpPolicy"]["before_switch"] += iteration_times(mlp, steps, 1)
-        if graph.uses_compiled_solve() and rows["RMP2Policy"]["before_switch"]:
-            # The threshold is crossed inside the last of those; a grad mode not called after
-            # that compiles in the next iteration, so both belong to the switch.
-            switch = [rows["RMP2Policy"]["before_switch"].pop(), *iteration_times(rmp2, steps, 1)]
+        if graph.uses_compiled_solve():
+            if rows["RMP2Policy"]["before_switch"]:  # the threshold was crossed inside the last of those
+                switch.append(rows["RMP2Policy"]["before_switch"].pop())
+            # Each grad mode and batch size compiles at its first call, which may come an iteration
+            # or two after the switch (NPG's Fisher batch): those iterations belong to the switch,
+            # not to the steady state (a Panda NPG table once counted two of them as steady).
+            while len(switch) < max_switch_iterations:
+                before = compiled_graphs()
+                seconds = iteration_times(rmp2, steps, 1)[0]
+                if compiled_graphs() == before:
+                    break
+                switch.append(seconds)
         steady: dict[str, list[float]] = {"MlpPolicy": [], "RMP2Policy": []}
-        for _ in range(iterations):
+        if graph.uses_compiled_solve() and len(switch) < max_switch_iterations:
+            steady["RMP2Policy"].append(seconds)  # the iteration that compiled nothing
+            steady["MlpPolicy"] += iteration_times(mlp, steps, 1)
+        while len(steady["RMP2Policy"]) < iterations:
             for label, model in models.items():
                 steady[label] += iteration_times(model, steps, 1)
     for label, row in rows.items():
         row["steady"] = float(np.median(steady[label]))
-    rows["RMP2Policy"].update(switch=sum(switch) if switch else None, compiled=graph.uses_compiled_solve())
+    rows["RMP2Policy"].update(switch=switch or None, compiled=graph.uses_compiled_solve())
     return rows
 
 
-def print_table(algorithm: str, env_id: str, rows: dict[str, dict]) -> None:
+def compiled_graphs() -> int:
+    """How many graphs Dynamo has compiled in this process (a private counter of torch's; it
+    only tells whether an iteration compiled)."""
+    from torch._dynamo.utils import counters
+
+    return int(counters["stats"]["unique_graphs"])
+
+
+def whole_run_seconds(row: dict, run_iterations: int) -> float:
+    """A ``run_iterations`` run put together from the measured parts of one table row."""
+    parts = [row["first"], *row["before_switch"], *(row.get("switch") or [])]
+    return sum(parts) + max(run_iterations - len(parts), 0) * row["steady"]
+
+
+def print_table(algorithm: str, env_id: str, rows: dict[str, dict], run_iterations: int) -> None:
     base = rows["MlpPolicy"]["steady"]
+    base_run = whole_run_seconds(rows["MlpPolicy"], run_iterations)
     mlp_eager = rows["MlpPolicy"]["before_switch"]
     base_eager = float(np.median(mlp_eager)) if mlp_eager else base
     print(f"\n### {algorithm.upper()} on {env_id}, default settings ({rows['MlpPolicy']['steps']} env steps per iteration)\n")
     print(
         "| policy | first iteration (s) | eager iterations after the first: count, mean s (x MLP's, interleaved) "
-        "| the two iterations that compiled, total (s) | steady state s per iteration (x MLP) |"
+        "| iterations that compiled: count, total (s) | steady state s per iteration (x MLP) "
+        f"| a {run_iterations}-iteration run from these parts, s (x MLP) |"
     )
-    print("|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|")
     for label, row in rows.items():
         eager = row["before_switch"]
         if label == "MlpPolicy":
@@ -82,10 +111,12 @@ def print_table(algorithm: str, env_id: str, rows: dict[str, dict]) -> None:
         else:
             mean = float(np.mean(eager)) if eager else float("nan")
             eager_cell = f"{len(eager)}, {mean:.2f} ({mean / base_eager:.2f}x)"
-            switch_cell = "-" if row["switch"] is None else f"{row['switch']:.1f}"
+            switch_cell = "-" if row["switch"] is None else f"{len(row['switch'])}, {sum(row['switch']):.1f}"
         note = "" if label == "MlpPolicy" or row["compiled"] else " (not compiled)"
         steady = f"{row['steady']:.2f} ({row['steady'] / base:.2f}x)"
-        print(f"| {label}{note} | {row['first']:.2f} | {eager_cell} | {switch_cell} | {steady} |")
+        run = whole_run_seconds(row, run_iterations)
+        run_cell = f"{run:.0f} ({run / base_run:.2f}x)"
+        print(f"| {label}{note} | {row['first']:.2f} | {eager_cell} | {switch_cell} | {steady} | {run_cell} |")
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -96,6 +127,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument(
         "--max-switch-iterations", type=int, default=300, help="give up waiting for the compiled solve after this many"
     )
+    parser.add_argument("--run-iterations", type=int, default=100, help="length of the whole run put together from the parts")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     print(f"torch {torch.__version__}, {torch.get_num_threads()} thread")
@@ -103,7 +135,7 @@ def main(argv: list[str] | None = None) -> dict:
     for algorithm in args.algorithms:
         for env_id in args.envs:
             rows = measure(algorithm, env_id, args.iterations, args.max_switch_iterations)
-            print_table(algorithm, env_id, rows)
+            print_table(algorithm, env_id, rows, args.run_iterations)
             tables[(algorithm, env_id)] = rows
     return tables
 
