@@ -17,6 +17,7 @@ import numpy as np
 
 from sb3_rmp2.executors import RunTask, run_tasks
 from sb3_rmp2.run_directory import RunDirectoryError, run_directory
+from sb3_rmp2.run_inputs import check_reaching_env
 from sb3_rmp2.training import (
     PAPER_RETURNS,
     VARIANT_LABELS,
@@ -187,15 +188,20 @@ def plan_experiment(config: TrainConfig, configurations: list[str] | None = None
     :data:`EXPERIMENT`), or with ``--preset paper-grid`` the paper's grid.
 
     :raises MissingExtraError: an algorithm's package is missing.
+    :raises ValueError: a run's env is no reaching env, or its graph not one of the env's robot.
     :raises RunDirectoryError: a run directory holds a run with other settings.
     """
     # Absolute, so a run writes to the same place whatever the working directory of its worker.
     config = dataclasses.replace(config, out=str(Path(config.out).resolve()))
     grid = config.preset == "paper-grid"
     run_configs = paper_grid_configs(config) if grid else experiment_configs(config, configurations or EXPERIMENT)
-    tasks, finished = [], {}
+    tasks, finished, checked_envs = [], {}, set()
     for label, run_config in run_configs.items():
         algorithm_class(run_config.algorithm)
+        env_check = (run_config.env, json.dumps(run_config.env_kwargs, sort_keys=True), run_config.policy, run_config.graph)
+        if env_check not in checked_envs:  # each makes the env once
+            check_reaching_env(run_config.env, run_config.env_kwargs, run_config.policy, run_config.graph)
+            checked_envs.add(env_check)
         # Each run is one task in one process: no pool inside it, no progress bar beside others.
         task_config = dataclasses.replace(
             run_config, resume=not run_config.overwrite, workers=1, progress_bar=config.progress_bar and config.workers == 1

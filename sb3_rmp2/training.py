@@ -29,6 +29,7 @@ from sb3_rmp2.run_directory import (
     prepare_run_directory,
     run_directory,
 )
+from sb3_rmp2.run_inputs import check_model_file, check_model_fits_env, check_reaching_env, check_seeds, read_run_config
 from sb3_rmp2.value_features import VALUE_FEATURES
 
 __all__ = [
@@ -210,6 +211,7 @@ class TrainConfig:
             raise ValueError(f"--value-features {self.value_features} is an RMP2Policy option: use --policy rmp2")
         if self.resume and self.overwrite:
             raise ValueError("--resume and --overwrite exclude each other: continue a run, or replace it")
+        check_seeds(self.seeds)
 
     @property
     def name(self) -> str:
@@ -562,8 +564,11 @@ def print_summaries(config: TrainConfig, summaries: list[dict[str, Any]]) -> Non
 # --- the command --------------------------------------------------------------------------------------
 def check_can_train(config: TrainConfig) -> None:
     """Raise before anything is written if ``config`` cannot train: its algorithm's package is
-    missing (:class:`MissingExtraError`) or a run directory holds a run (:class:`RunDirectoryError`)."""
+    missing (:class:`MissingExtraError`), its env is no reaching env or its graph not one of the
+    env's robot (:func:`sb3_rmp2.run_inputs.check_reaching_env`, ``ValueError``), or a run
+    directory holds a run (:class:`RunDirectoryError`)."""
     algorithm_class(config.algorithm)
+    check_reaching_env(config.env, config.env_kwargs, config.policy, config.graph)
     for seed in config.seeds:
         check_run_directory(run_directory(config.out, config.name, seed), config.resume, config.overwrite)
 
@@ -586,25 +591,36 @@ def train_command(config: TrainConfig) -> list[dict[str, Any]]:
 # --- saved runs -----------------------------------------------------------------------------------
 def saved_run_config(model_path: Path) -> dict[str, Any] | None:
     """The ``config.json`` that train.py wrote beside a saved model, or None."""
-    config_path = Path(model_path).parent / "config.json"
-    return json.loads(config_path.read_text()) if config_path.exists() else None
+    return read_run_config(model_path)
 
 
 def load_run_model(model_path: Path, algorithm: str | None = None):
-    """Load a saved model; the algorithm comes from the config.json train.py writes beside it."""
+    """Load a saved model; the algorithm comes from the config.json train.py writes beside it.
+    A file that is no model archive, a config.json that is not train.py's, or a model that does
+    not fit the env its config.json names is refused in one line naming the file."""
     model_path = Path(model_path)
-    if not model_path.exists():
-        raise FileNotFoundError(f"no model at {model_path}")
+    check_model_file(model_path)
+    saved = saved_run_config(model_path)
     if algorithm is None:
-        saved = saved_run_config(model_path)
         if saved is None:
             raise FileNotFoundError(
                 f"{model_path.parent / 'config.json'} not found: pass --algorithm for a model train.py did not write"
             )
-        algorithm = saved["algorithm"]
+        algorithm = saved.get("algorithm")
+        where = f"{model_path.parent / 'config.json'}: algorithm"
+    else:
+        where = "--algorithm"
     if algorithm not in ALGORITHMS:
-        raise ValueError(f"--algorithm must be one of {ALGORITHMS}, got {algorithm!r}")
-    return algorithm_class(algorithm).load(model_path, device="cpu")
+        raise ValueError(f"{where} must be one of {ALGORITHMS}, got {algorithm!r}")
+    try:
+        model = algorithm_class(algorithm).load(model_path, device="cpu")
+    except (KeyError, ValueError, RuntimeError, EOFError) as error:  # an archive of another algorithm or version
+        raise ValueError(f"{model_path} does not load as a {algorithm} model: {type(error).__name__}: {error}") from None
+    if saved is not None and "env" in saved:
+        env_kwargs = saved.get("env_kwargs") or {}
+        env_kwargs = json_object(env_kwargs, "config.json: env_kwargs") if isinstance(env_kwargs, str) else env_kwargs
+        check_model_fits_env(model, saved["env"], env_kwargs, model_path)
+    return model
 
 
 def saved_run_evaluation_suite(model_path: Path) -> dict[str, Any]:
