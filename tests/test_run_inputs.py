@@ -35,7 +35,7 @@ def refused(argv, capsys) -> str:
         (["--env", "CartPole-v1"], "--env CartPole-v1 is not a reaching env of sb3_rmp2"),
         (["--env", "NoSuchEnv-v0"], "--env NoSuchEnv-v0 is not a registered Gymnasium id"),
         (["--env", "sb3_rmp2/PlanarArmReach-v0", "--graph", "learned"], "--graph must be one of"),
-        (["--env-kwargs", '{"no_such_option": 1}'], "--env-kwargs {\"no_such_option\": 1} cannot make"),
+        (["--env-kwargs", '{"no_such_option": 1}'], '--env-kwargs {"no_such_option": 1} cannot make'),
     ],
 )
 def test_train_refuses_bad_options_before_writing_anything(tmp_path, capsys, options, expected):
