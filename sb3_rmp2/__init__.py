@@ -19,7 +19,7 @@ from typing import Any
 
 from sb3_rmp2._import_hooks import when_imported
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 _LAZY = {
     # the math core (torch only)

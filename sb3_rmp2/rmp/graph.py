@@ -23,6 +23,7 @@ from torch import nn
 
 from sb3_rmp2.rmp.compiled_solve import CompiledSolve, compiler_available
 from sb3_rmp2.rmp.contract import LeafRMP, TaskMap
+from sb3_rmp2.rmp.saved_settings import module_settings, restore_module_settings
 from sb3_rmp2.rmp.solver import BACKENDS, rmp2
 
 __all__ = ["COMPILED_BACKEND", "COMPILE_TRACE_VARIABLE", "EAGER_BACKEND", "RMPGraph", "compile_failure_message"]
@@ -163,6 +164,41 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
     def __getstate__(self) -> dict:
         state = super().__getstate__()  # the compiled function is rebuilt on demand, never pickled
         return {**state, "_compiled": None}
+
+    HOW_TO_SOLVE = (
+        "backend",
+        "eager_backend",
+        "compile_solve",
+        "compile_after_seconds",
+        "eager_solve_seconds",
+        "compile_seconds",
+    )
+    """Attributes that choose how the actions are computed (every backend, compiled or not, gives
+    the same actions to round-off) or record what happened in this process: not saved settings."""
+
+    def get_extra_state(self) -> dict:
+        """The settings of this graph and its modules (:mod:`sb3_rmp2.rmp.saved_settings`), saved in
+        its ``state_dict`` so that loading a model rebuilds the saved policy, not today's defaults."""
+        from sb3_rmp2 import __version__
+
+        return module_settings(self, __version__, runtime=self.HOW_TO_SOLVE)
+
+    def set_extra_state(self, state: dict) -> None:
+        from sb3_rmp2 import __version__
+
+        restore_module_settings(self, state, __version__, runtime=self.HOW_TO_SOLVE)
+
+    def _load_from_state_dict(self, state_dict, prefix, local_metadata, strict, missing_keys, unexpected_keys, error_msgs):
+        super()._load_from_state_dict(state_dict, prefix, local_metadata, strict, missing_keys, unexpected_keys, error_msgs)
+        key = prefix + "_extra_state"
+        if key not in state_dict:  # a state_dict from before graphs saved their settings
+            if key in missing_keys:
+                missing_keys.remove(key)
+            warnings.warn(
+                f"{type(self).__name__}: the loaded parameters carry no saved settings (saved before sb3_rmp2 0.2.0); "
+                "the graph keeps today's defaults, which may differ from the ones it was trained with",
+                stacklevel=2,
+            )
 
     def uses_compiled_solve(self) -> bool:
         """Whether the next call runs the compiled solve (see the class docstring)."""
