@@ -46,8 +46,9 @@ def reaching_env_ids() -> list[str]:
 
 
 def check_reaching_env(env_id: str, env_kwargs: dict[str, Any], policy: str, graph: str) -> None:
-    """``--env`` is a registered reaching env that ``env_kwargs`` can make, and, for RMP2Policy,
-    ``graph`` is one of its robot's graphs. Makes the env once (and closes it)."""
+    """``--env`` can train: a registered reaching env that ``env_kwargs`` can make, whose robot
+    has ``graph`` for RMP2Policy; for the neural net also any env with a Box action space (trained
+    unevaluated, as docs/training.md says). Makes the env once (and closes it)."""
     import gymnasium as gym
 
     from sb3_rmp2.robots.registry import UnknownRobotError, robot_for_spec
@@ -61,13 +62,21 @@ def check_reaching_env(env_id: str, env_kwargs: dict[str, Any], policy: str, gra
         raise ValueError(f"--env-kwargs {json.dumps(env_kwargs)} cannot make {env_id}: {error}") from None
     try:
         spec = getattr(env.unwrapped, "task_spec", None)
+        action_space = env.action_space
     finally:
         env.close()
-    if spec is None:
+    if spec is None and policy == "rmp2":
         raise ValueError(
-            f"--env {env_id} is not a reaching env of sb3_rmp2 (RMP2Policy and the evaluation read a reaching task); "
-            f"registered reaching envs: {choices}"
+            f"--env {env_id} is not a reaching env of sb3_rmp2: RMP2Policy needs one (its robot's graph reads the "
+            f"task); registered reaching envs: {choices}"
         )
+    if spec is None:
+        if not isinstance(action_space, gym.spaces.Box):
+            raise ValueError(
+                f"--env {env_id} has a {type(action_space).__name__} action space: train.py's policies act in a Box "
+                f"(continuous actions); its reaching envs: {choices}"
+            )
+        return
     if policy != "rmp2":
         return
     try:

@@ -33,6 +33,7 @@ def refused(argv, capsys) -> str:
         (["--seeds", "-1"], "--seeds must be integers in [0, 2**31 - 1], got -1"),
         (["--seeds", "0", str(2**32)], f"--seeds must be integers in [0, 2**31 - 1], got {2**32}"),
         (["--env", "CartPole-v1"], "--env CartPole-v1 is not a reaching env of sb3_rmp2"),
+        (["--env", "CartPole-v1", "--policy", "nn"], "--env CartPole-v1 has a Discrete action space"),
         (["--env", "NoSuchEnv-v0"], "--env NoSuchEnv-v0 is not a registered Gymnasium id"),
         (["--env", "sb3_rmp2/PlanarArmReach-v0", "--graph", "learned"], "--graph must be one of"),
         (["--env-kwargs", '{"no_such_option": 1}'], '--env-kwargs {"no_such_option": 1} cannot make'),
@@ -126,3 +127,11 @@ def test_a_zip_without_sb3_data_is_named(tmp_path):
         check_model_file(archive)
     with pytest.raises(FileNotFoundError, match="no model at"):
         check_model_file(tmp_path / "missing.zip")
+
+
+def test_the_neural_net_still_trains_on_any_box_env_and_rmp2_does_not():
+    from sb3_rmp2.run_inputs import check_reaching_env
+
+    check_reaching_env("Pendulum-v1", {}, "nn", "residual")  # trained unevaluated (docs/training.md)
+    with pytest.raises(ValueError, match="RMP2Policy needs one"):
+        check_reaching_env("Pendulum-v1", {}, "rmp2", "residual")
