@@ -16,6 +16,10 @@ from sb3_rmp2.experiment import plan_experiment
 from sb3_rmp2.run_directory import RunDirectoryError
 from sb3_rmp2.training import TrainConfig
 
+# One pytest-xdist worker runs this module: its module fixture is built once, and two local Ray
+# clusters never start side by side.
+pytestmark = pytest.mark.xdist_group("executors")
+
 TINY = ["--iterations", "2", "--n-envs", "4", "--eval-episodes", "4", "--no-progress-bar"]
 TWO_BY_TWO = ["experiment", "--configs", "npg-rmp2", "npg-nn", "--seeds", "0", "1", "--workers", "2", *TINY]
 
