@@ -148,3 +148,13 @@ def test_a_whole_run_is_put_together_from_first_eager_compiling_and_steady_itera
     row = dict(first=50.0, before_switch=[10.0, 10.0], switch=[200.0, 100.0], steady=30.0)
     assert whole_run_seconds(row, 100) == 50 + 20 + 300 + 95 * 30
     assert whole_run_seconds(dict(first=5.0, before_switch=[], steady=2.0), 10) == 5 + 9 * 2
+
+
+def test_the_memory_benchmark_prints_the_rss_after_each_run(capsys):
+    from sb3_rmp2.bench import run_memory
+
+    assert run_memory.resident_megabytes() > 10
+    sizes = run_memory.main(["--runs", "2", "--iterations", "1", "--n-envs", "2", "--eval-episodes", "1", "--policy", "nn"])
+    assert len(sizes) == 2 and min(sizes) > 10
+    printed = capsys.readouterr().out
+    assert "| 2 |" in printed and "growth over run 1" in printed
