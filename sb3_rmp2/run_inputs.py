@@ -61,7 +61,8 @@ def check_reaching_env(env_id: str, env_kwargs: dict[str, Any], policy: str, gra
     except TypeError as error:  # an argument the env does not take
         raise ValueError(f"--env-kwargs {json.dumps(env_kwargs)} cannot make {env_id}: {error}") from None
     try:
-        spec = getattr(env.unwrapped, "task_spec", None)
+        # Where RMP2Policy reads it: the observation space (the Panda's env has no task_spec attribute).
+        spec = getattr(env.observation_space, "task_spec", None)
         action_space = env.action_space
     finally:
         env.close()

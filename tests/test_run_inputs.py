@@ -135,3 +135,13 @@ def test_the_neural_net_still_trains_on_any_box_env_and_rmp2_does_not():
     check_reaching_env("Pendulum-v1", {}, "nn", "residual")  # trained unevaluated (docs/training.md)
     with pytest.raises(ValueError, match="RMP2Policy needs one"):
         check_reaching_env("Pendulum-v1", {}, "rmp2", "residual")
+
+
+@pytest.mark.parametrize("env_id", reaching_env_ids())
+def test_every_reaching_env_passes_the_check_with_its_default_graph(env_id):
+    from sb3_rmp2.run_inputs import check_reaching_env
+    from sb3_rmp2.training import TrainConfig
+
+    if "Panda" in env_id:
+        pytest.importorskip("pybullet")
+    check_reaching_env(env_id, {}, "rmp2", TrainConfig().graph)  # the Panda's spec is on its observation space only

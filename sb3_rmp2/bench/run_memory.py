@@ -64,7 +64,8 @@ def main(argv: list[str] | None = None) -> list[float]:
             out=str(Path(out)),
             progress_bar=False,
         )
-        print(f"{args.runs} runs of {args.algorithm}-{args.policy} on {args.env}, {args.iterations} iterations each, one process")
+        label = f"{args.algorithm}-{args.policy} on {args.env}, {args.iterations} iterations each"
+        print(f"{args.runs} runs of {label}, one process")
         print("| run | RSS after it (MB) | growth over run 1 |")
         print("|---|---|---|")
         for seed in range(args.runs):
