@@ -27,7 +27,7 @@ def test_solver_benchmark_quick_run(tmp_path, capsys):
 def test_training_speed_benchmark_prints_its_table(capsys):
     from sb3_rmp2.bench import training_speed
 
-    arguments = ["--algorithms", "npg", "--envs", "sb3_rmp2/PointReach-v0", "--iterations", "1"]
+    arguments = ["--algorithms", "npg", "--envs", "sb3_rmp2/PointReach-v0", "--iterations", "1", "--n-envs", "4"]
     tables = training_speed.main([*arguments, "--max-switch-iterations", "1"])
     rmp2 = tables[("npg", "sb3_rmp2/PointReach-v0")]["RMP2Policy"]
     assert len(rmp2["before_switch"]) == 1 and rmp2["switch"] is None and not rmp2["compiled"]

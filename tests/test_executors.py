@@ -21,7 +21,9 @@ from sb3_rmp2.training import TrainConfig
 pytestmark = pytest.mark.xdist_group("executors")
 
 TINY = ["--iterations", "2", "--n-envs", "4", "--eval-episodes", "4", "--no-progress-bar"]
-TWO_BY_TWO = ["experiment", "--configs", "npg-rmp2", "npg-nn", "--seeds", "0", "1", "--workers", "2", *TINY]
+# Neural-net configurations: what these tests check is the executors, which any policy shows, and
+# an eager RMP² run costs several times an MLP's (CI's time, issue 32).
+TWO_BY_TWO = ["experiment", "--configs", "npg-nn", "ppo-nn", "--seeds", "0", "1", "--workers", "2", *TINY]
 
 
 def per_seed_rows(out: Path) -> list[dict[str, str]]:
@@ -30,7 +32,9 @@ def per_seed_rows(out: Path) -> list[dict[str, str]]:
         return [{key: value for key, value in row.items() if key != "wall_seconds"} for row in csv.DictReader(handle)]
 
 
-@pytest.fixture(scope="module")
+# Session scope: pytest tears a module fixture down whenever the worker runs another module's test
+# in between, which pytest-xdist does; the xdist_group keeps every user of it on one worker.
+@pytest.fixture(scope="session")
 def process_experiment(tmp_path_factory):
     out = tmp_path_factory.mktemp("process")
     cli.main([*TWO_BY_TWO, "--out", str(out)])
@@ -42,10 +46,10 @@ def test_ray_gives_the_process_executors_per_seed_rows(process_experiment, tmp_p
     cli.main([*TWO_BY_TWO, "--executor", "ray", "--out", str(tmp_path)])
     rows = per_seed_rows(tmp_path)
     assert [(row["configuration"], row["seed"]) for row in rows] == [
-        ("npg-rmp2", "0"),
-        ("npg-rmp2", "1"),
         ("npg-nn", "0"),
         ("npg-nn", "1"),
+        ("ppo-nn", "0"),
+        ("ppo-nn", "1"),
     ]
     assert rows == per_seed_rows(process_experiment)
     assert (tmp_path / "learning_curves.png").exists() and (tmp_path / "trajectories.png").exists()

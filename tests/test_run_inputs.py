@@ -63,7 +63,7 @@ def test_seeds_are_checked_from_python_too():
     check_seeds([0, 2**31 - 1])
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")  # built once on the worker of this module's xdist_group
 def saved_run(tmp_path_factory):
     """A tiny trained point-robot run: its model.zip and config.json."""
     out = tmp_path_factory.mktemp("run")

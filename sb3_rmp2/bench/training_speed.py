@@ -34,7 +34,9 @@ def iteration_times(model, steps_per_iteration: int, iterations: int) -> list[fl
     return times
 
 
-def measure(algorithm: str, env_id: str, iterations: int, max_switch_iterations: int) -> dict[str, dict]:
+def measure(
+    algorithm: str, env_id: str, iterations: int, max_switch_iterations: int, n_envs: int | None = None
+) -> dict[str, dict]:
     """Both policies' rows of one table. MlpPolicy's eager-phase iterations run interleaved with
     RMP2Policy's, and the steady-state iterations alternate between the two models, so that
     whatever else the machine does slows both alike."""
@@ -43,7 +45,8 @@ def measure(algorithm: str, env_id: str, iterations: int, max_switch_iterations:
     with tempfile.TemporaryDirectory() as directory:
         models, rows = {}, {}
         for label, policy in (("MlpPolicy", "nn"), ("RMP2Policy", "rmp2")):
-            config = TrainConfig(algorithm=algorithm, policy=policy, env=env_id, progress_bar=False)
+            sizes = {} if n_envs is None else {"n_envs": n_envs}
+            config = TrainConfig(algorithm=algorithm, policy=policy, env=env_id, progress_bar=False, **sizes)
             models[label] = make_model(config, 0, make_env(config, 0), Path(directory) / policy)
             steps = config.n_envs * config.n_steps
             rows[label] = dict(first=iteration_times(models[label], steps, 1)[0], steps=steps, before_switch=[])
@@ -127,6 +130,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument(
         "--max-switch-iterations", type=int, default=300, help="give up waiting for the compiled solve after this many"
     )
+    parser.add_argument("--n-envs", type=int, default=None, help="robots per rollout (default: train.py's)")
     parser.add_argument("--run-iterations", type=int, default=100, help="length of the whole run put together from the parts")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
@@ -134,7 +138,7 @@ def main(argv: list[str] | None = None) -> dict:
     tables = {}
     for algorithm in args.algorithms:
         for env_id in args.envs:
-            rows = measure(algorithm, env_id, args.iterations, args.max_switch_iterations)
+            rows = measure(algorithm, env_id, args.iterations, args.max_switch_iterations, args.n_envs)
             print_table(algorithm, env_id, rows, args.run_iterations)
             tables[(algorithm, env_id)] = rows
     return tables
