@@ -79,9 +79,15 @@ class PandaReachEnv(gym.Env):
     are not: the hand touching link 5; they are drawn again).
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
 
-    def __init__(self, config: PandaReachConfig | None = None, **overrides: Any) -> None:
+    RENDER_SIZE = (320, 240)
+    """Width and height of ``render()``'s images."""
+
+    def __init__(self, config: PandaReachConfig | None = None, render_mode: str | None = None, **overrides: Any) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        self.render_mode = render_mode
         try:
             import pybullet
             import pybullet_data
@@ -187,7 +193,12 @@ class PandaReachEnv(gym.Env):
 
     def _sphere(self, center: np.ndarray, radius: float) -> int:
         shape = self._p.createCollisionShape(self._p.GEOM_SPHERE, radius=float(radius), physicsClientId=self.client)
-        return self._p.createMultiBody(0, shape, basePosition=center.tolist(), physicsClientId=self.client)
+        visual = -1  # TinyRenderer draws visual shapes only; physics reads the collision shape alone
+        if self.render_mode is not None:
+            visual = self._p.createVisualShape(
+                self._p.GEOM_SPHERE, radius=float(radius), rgbaColor=[0.6, 0.6, 0.65, 1.0], physicsClientId=self.client
+            )
+        return self._p.createMultiBody(0, shape, visual, basePosition=center.tolist(), physicsClientId=self.client)
 
     def _clear_of(self, center: np.ndarray, radius: float) -> bool:
         """No link of the arm (its current configuration) within 5 cm of the sphere."""
@@ -228,7 +239,37 @@ class PandaReachEnv(gym.Env):
         self.obstacle_bodies = [self._sphere(c, r) for c, r in zip(self.centers[:placed], self.radii[:placed], strict=True)]
         self._set_configuration(start_q)
         self.steps = 0
+        if self.render_mode is not None:
+            self._mark_goal()
         return self._observe(), {}
+
+    # --- rendering -------------------------------------------------------------------------------
+    def _mark_goal(self) -> None:
+        """A green sphere at the goal, seen by the camera only (no collision shape: the simulation
+        is the same with and without it)."""
+        if getattr(self, "_goal_marker", None) is None:
+            shape = self._p.createVisualShape(
+                self._p.GEOM_SPHERE, radius=0.03, rgbaColor=[0.15, 0.7, 0.25, 1.0], physicsClientId=self.client
+            )
+            self._goal_marker = self._p.createMultiBody(0, -1, shape, physicsClientId=self.client)
+        self._p.resetBasePositionAndOrientation(
+            self._goal_marker, self.goal.tolist(), [0.0, 0.0, 0.0, 1.0], physicsClientId=self.client
+        )
+
+    def render(self) -> np.ndarray | None:
+        """``render_mode="rgb_array"``: the scene as a ``(240, 320, 3)`` uint8 image from a fixed
+        camera, drawn by PyBullet's TinyRenderer (a CPU renderer: no display, no GPU)."""
+        if self.render_mode is None:
+            return None
+        width, height = self.RENDER_SIZE
+        view = self._p.computeViewMatrixFromYawPitchRoll(
+            cameraTargetPosition=[0.0, 0.0, 0.4], distance=2.2, yaw=45, pitch=-35, roll=0, upAxisIndex=2
+        )
+        projection = self._p.computeProjectionMatrixFOV(fov=55, aspect=width / height, nearVal=0.1, farVal=6.0)
+        image = self._p.getCameraImage(
+            width, height, view, projection, renderer=self._p.ER_TINY_RENDERER, physicsClientId=self.client
+        )[2]
+        return np.asarray(image, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
 
     def _observe(self) -> np.ndarray:
         q, qd = self._state()

@@ -50,13 +50,17 @@ def evaluate_command(
     algorithm: str | None = None,
     json_path: Path | None = None,
     barrier_lookahead: float | None = None,
+    video_episodes: int = 0,
 ) -> dict[str, Any]:
     """Evaluate a saved model on its run's task distributions; print the summary ``train`` prints,
     and write the results as JSON to ``json_path`` if given. ``barrier_lookahead`` replaces the
     ``lookahead`` of every :class:`CollisionBarrier` of an RMP² model's graph: the hand-specified
-    part of the policy changes without retraining."""
+    part of the policy changes without retraining. ``video_episodes``: also write that many
+    episodes of each distribution as ``video_<label>.gif`` beside the model."""
     from sb3_rmp2.callbacks import atomic_write_json
 
+    if video_episodes < 0:
+        raise ValueError(f"--video must be >= 0 episodes, got {video_episodes}")
     model = load_run_model(model_path, algorithm)
     if barrier_lookahead is not None:
         set_barrier_lookahead(model.policy, barrier_lookahead)
@@ -69,6 +73,15 @@ def evaluate_command(
     if json_path is not None:
         atomic_write_json(results, json_path)
         print(f"wrote {json_path}")
+    if video_episodes:
+        from sb3_rmp2.training import saved_run_config
+        from sb3_rmp2.videos import write_evaluation_videos
+
+        saved = saved_run_config(model_path) or {}
+        env_id, env_kwargs = saved.get("env", "sb3_rmp2/PointReach-v0"), saved.get("env_kwargs") or {}
+        env_kwargs = json_object(env_kwargs, "config.json: env_kwargs") if isinstance(env_kwargs, str) else env_kwargs
+        for path in write_evaluation_videos(model, env_id, env_kwargs, Path(model_path).parent, video_episodes, seed):
+            print(f"wrote {path}")
     return results
 
 
@@ -177,6 +190,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="evaluate with the RMP² graph's collision barriers anticipating this many seconds of approach "
         "(CollisionBarrier lookahead; 0 is the paper's barrier; default: as trained)",
     )
+    evaluate.add_argument(
+        "--video",
+        type=int,
+        default=0,
+        metavar="EPISODES",
+        help="also write this many episodes of each task distribution as video_<label>.gif beside the model (default: 0)",
+    )
     plot = commands.add_parser("plot", help="plot learning curves from saved runs")
     plot.add_argument("directories", type=Path, nargs="+", help="run directories, or folders of runs")
     plot.add_argument(
@@ -234,6 +254,7 @@ def main(argv: list[str] | None = None) -> Any:
                 arguments.algorithm,
                 arguments.json,
                 arguments.barrier_lookahead,
+                arguments.video,
             )
         if arguments.command == "plot":
             return plot_command(arguments.directories, arguments.out, arguments.metrics, arguments.best_so_far)

@@ -465,6 +465,15 @@ def link_for_rl_zoo(config: TrainConfig, seed: int, directory: Path) -> None:
         warnings.warn(f"could not link {link} to the run for RL Zoo's plots ({error})", stacklevel=2)
 
 
+def evaluation_tasks(env_id: str) -> dict[str, tuple[str, dict[str, Any]]]:
+    """The task distributions a model trained on ``env_id`` is evaluated on: label -> (env id,
+    its arguments); none for an env that is no reaching env."""
+    from sb3_rmp2.envs import EPISODE_EVALUATION_TASKS, EVALUATION_TASKS
+
+    tasks = EVALUATION_TASKS.get(env_id)
+    return dict(tasks if tasks is not None else EPISODE_EVALUATION_TASKS.get(env_id, {}))
+
+
 def evaluation_suite(env_id: str, env_kwargs: dict[str, Any] | None = None) -> dict[str, Any]:
     """How a model trained on ``env_id`` is evaluated: label -> ``evaluate(model, *, episodes, seed,
     keep_trajectories)``, from ``sb3_rmp2.envs.EVALUATION_TASKS`` (point reach in and out of
@@ -473,12 +482,11 @@ def evaluation_suite(env_id: str, env_kwargs: dict[str, Any] | None = None) -> d
     layout is evaluated on the layout it was trained on; the suite's own arguments win."""
     from functools import partial
 
-    from sb3_rmp2.envs import EPISODE_EVALUATION_TASKS, EVALUATION_TASKS
+    from sb3_rmp2.envs import EVALUATION_TASKS
     from sb3_rmp2.evaluation import evaluate_episodes_on, evaluate_on
 
-    evaluator, tasks = evaluate_on, EVALUATION_TASKS.get(env_id)
-    if tasks is None:
-        evaluator, tasks = evaluate_episodes_on, EPISODE_EVALUATION_TASKS.get(env_id, {})
+    evaluator = evaluate_on if env_id in EVALUATION_TASKS else evaluate_episodes_on
+    tasks = evaluation_tasks(env_id)
     return {
         label: partial(evaluator, eval_id, label=label, **{**(env_kwargs or {}), **arguments})
         for label, (eval_id, arguments) in tasks.items()
