@@ -134,10 +134,17 @@ class AtomicCheckpointCallback(BaseCallback):
         return True
 
     def save(self) -> Path:
-        """Save ``checkpoint.zip``, then ``checkpoint.json``: its timesteps and the episodes the
-        monitors had logged, so a resume drops what comes after (see ``keep_logged_iterations_up_to``)."""
+        """Save ``checkpoint.zip``, then what SB3's file leaves out for an exact resume
+        (``checkpoint_state.pkl``, :mod:`sb3_rmp2.resume_state`), then ``checkpoint.json``: its
+        timesteps and the episodes the monitors had logged, so a resume drops what comes after
+        (see ``keep_logged_iterations_up_to``)."""
+        import pickle
+
+        from sb3_rmp2.resume_state import STATE_FILE, capture_resume_state
+
         path = self.directory / "checkpoint.zip"
         atomic_save(self.model, path)
+        atomic_write_bytes(pickle.dumps(capture_resume_state(self.model)), self.directory / STATE_FILE)
         state = {"num_timesteps": self.model.num_timesteps, "monitor_rows": monitor_rows(self.directory)}
         if self.training_totals is not None:
             state["training_totals"] = self.training_totals()

@@ -388,8 +388,11 @@ def _train_and_evaluate(
     )
 
     if checkpoint is not None:
+        from sb3_rmp2.resume_state import STATE_FILE, restore_resume_state
+
         model = load_checkpoint(algorithm_class(config.algorithm), checkpoint, env, config.device)
         model.set_logger(make_logger(directory))
+        restore_resume_state(model, directory / STATE_FILE)  # where it can: the run continues exactly
     else:
         model = make_model(config, seed, env, directory)
     atomic_write_json(dataclasses.asdict(config) | {"seed": seed}, directory / "config.json")

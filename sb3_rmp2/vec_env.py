@@ -10,6 +10,7 @@ for episode statistics. :meth:`ReachingVecEnv.from_id` builds it for a registere
 
 from __future__ import annotations
 
+import copy
 import importlib
 from collections.abc import Sequence
 from typing import Any
@@ -137,6 +138,18 @@ class ReachingVecEnv(VecEnv):
 
     def close(self) -> None:
         pass
+
+    STATE_FIELDS = ("tasks", "episode_steps", "generators", "_seeds", "trails")
+    """What :meth:`get_state` hands over: the robots' tasks, step counts and random generators."""
+
+    def get_state(self) -> dict[str, Any]:
+        """A copy of the robots' state, for :meth:`set_state` (a resumed run's env continues where
+        the checkpointed one was, sb3_rmp2.resume_state)."""
+        return {name: copy.deepcopy(getattr(self, name)) for name in self.STATE_FIELDS}
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        for name in self.STATE_FIELDS:
+            setattr(self, name, copy.deepcopy(state[name]))
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         if self.render_mode != "rgb_array":

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 
+import numpy as np
 import pytest
 import torch
 
@@ -47,3 +48,31 @@ def test_the_same_command_twice_gives_the_same_run_compiled(tmp_path):
     for out in ("a", "b"):
         cli.main(["train", "--compile", *TINY, "--out", str(tmp_path / out)])
     assert_same_run(tmp_path / "a" / "npg-rmp2-seed3", tmp_path / "b" / "npg-rmp2-seed3")
+
+
+def test_a_resumed_run_logs_the_rows_of_an_uninterrupted_one(tmp_path, monkeypatch):
+    from sb3_rmp2.callbacks import AtomicCheckpointCallback
+    from sb3_rmp2.plots import read_progress
+
+    options = [*TINY, "--iterations", "3", "--checkpoint-every", "1", "--eval-every", "0"]
+    cli.main(["train", *options, "--out", str(tmp_path / "whole")])
+    real_save, saves = AtomicCheckpointCallback.save, []
+
+    def save_once(self):  # the process "dies" after the checkpoint at iteration 1
+        saves.append(self.model.num_timesteps)
+        return real_save(self) if len(saves) == 1 else None
+
+    monkeypatch.setattr(AtomicCheckpointCallback, "save", save_once)
+    cli.main(["train", *options, "--out", str(tmp_path / "cut")])
+    (tmp_path / "cut" / "npg-rmp2-seed3" / "summary.json").unlink()
+    monkeypatch.setattr(AtomicCheckpointCallback, "save", real_save)
+    cli.main(["train", *options, "--resume", "--out", str(tmp_path / "cut")])
+    whole, cut = (read_progress(tmp_path / out / "npg-rmp2-seed3") for out in ("whole", "cut"))
+    assert whole.keys() == cut.keys() and len(whole["time/total_timesteps"]) == 3
+    for column in whole:
+        if not column.startswith("time/"):  # wall clock, and SB3's per-call iteration count
+            np.testing.assert_array_equal(whole[column], cut[column], err_msg=column)
+    assert parameters(tmp_path / "whole" / "npg-rmp2-seed3").keys() == parameters(tmp_path / "cut" / "npg-rmp2-seed3").keys()
+    for key, value in parameters(tmp_path / "whole" / "npg-rmp2-seed3").items():
+        other = parameters(tmp_path / "cut" / "npg-rmp2-seed3")[key]
+        assert torch.equal(value, other) if isinstance(value, torch.Tensor) else value == other, key
