@@ -198,7 +198,9 @@ def _ray_submitter(
         if address:
             ray.init(address=address, log_to_driver=False)
         else:
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+            # Ray starts its workers at niceness 15, below everything else on the machine; here the
+            # runs are the work (beside CI's other tests they took 250 s instead of ~50 s).
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False, _system_config={"worker_niceness": 0})
     # Ray retries a task whose worker process died (max_retries); a raised exception comes back
     # to _drive, which retries it once and reports it.
     remote = ray.remote(num_cpus=1, max_retries=1, runtime_env={"env_vars": {"OMP_NUM_THREADS": "1"}})(train)

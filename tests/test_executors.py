@@ -142,3 +142,22 @@ def test_a_changed_run_is_refused_before_anything_runs(tmp_path):
         plan_experiment(dataclasses.replace(config, n_envs=3), ["npg-nn"])
     assert len(plan_experiment(dataclasses.replace(config, n_envs=3, resume=True), ["npg-nn"]).tasks) == 1
     assert len(plan_experiment(dataclasses.replace(config, n_envs=3, overwrite=True), ["npg-nn"]).tasks) == 1
+
+
+def report_niceness(task) -> int:
+    import os
+
+    return os.nice(0)
+
+
+def test_a_local_ray_runs_the_runs_at_normal_priority(monkeypatch):
+    ray = pytest.importorskip("ray")
+    from sb3_rmp2.executors import _ray_submitter
+
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the workers cannot import the tests
+    submit, shutdown = _ray_submitter(report_niceness, 1, None)
+    try:
+        assert submit(None).result(timeout=120) == 0  # Ray's default for its workers is 15
+    finally:
+        shutdown()
