@@ -74,12 +74,10 @@ def evaluate_command(
         atomic_write_json(results, json_path)
         print(f"wrote {json_path}")
     if video_episodes:
-        from sb3_rmp2.training import saved_run_config
+        from sb3_rmp2.training import saved_run_env
         from sb3_rmp2.videos import write_evaluation_videos
 
-        saved = saved_run_config(model_path) or {}
-        env_id, env_kwargs = saved.get("env", "sb3_rmp2/PointReach-v0"), saved.get("env_kwargs") or {}
-        env_kwargs = json_object(env_kwargs, "config.json: env_kwargs") if isinstance(env_kwargs, str) else env_kwargs
+        env_id, env_kwargs = saved_run_env(model_path)
         for path in write_evaluation_videos(model, env_id, env_kwargs, Path(model_path).parent, video_episodes, seed):
             print(f"wrote {path}")
     return results

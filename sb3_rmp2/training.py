@@ -628,16 +628,20 @@ def load_run_model(model_path: Path, algorithm: str | None = None):
     except (KeyError, ValueError, RuntimeError, EOFError) as error:  # an archive of another algorithm or version
         raise ValueError(f"{model_path} does not load as a {algorithm} model: {type(error).__name__}: {error}") from None
     if saved is not None and "env" in saved:
-        env_kwargs = saved.get("env_kwargs") or {}
-        env_kwargs = json_object(env_kwargs, "config.json: env_kwargs") if isinstance(env_kwargs, str) else env_kwargs
-        check_model_fits_env(model, saved["env"], env_kwargs, model_path)
+        check_model_fits_env(model, *saved_run_env(model_path), model_path)
     return model
+
+
+def saved_run_env(model_path: Path) -> tuple[str, dict[str, Any]]:
+    """The env id and env arguments of a saved run, from its config.json (point reach without
+    arguments if it names none; older config.json files hold the arguments as JSON text)."""
+    saved = saved_run_config(model_path) or {}
+    env_kwargs = saved.get("env_kwargs") or {}
+    if isinstance(env_kwargs, str):
+        env_kwargs = json_object(env_kwargs, "config.json: env_kwargs")
+    return saved.get("env", "sb3_rmp2/PointReach-v0"), env_kwargs
 
 
 def saved_run_evaluation_suite(model_path: Path) -> dict[str, Any]:
     """The evaluation suite of a saved run: its env and env arguments from config.json (point reach if none)."""
-    saved = saved_run_config(model_path) or {}
-    env_kwargs = saved.get("env_kwargs", {})
-    return evaluation_suite(
-        saved.get("env", "sb3_rmp2/PointReach-v0"), json_object(env_kwargs) if isinstance(env_kwargs, str) else env_kwargs
-    )
+    return evaluation_suite(*saved_run_env(model_path))
