@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import io
 import warnings
 
 import gymnasium as gym
@@ -128,7 +129,7 @@ def test_the_record_is_plain_data_and_round_trips_dataclasses_and_tensors():
     record = module_settings(graph, "1.0", runtime=graph.HOW_TO_SOLVE)
     assert "eager_solve_seconds" not in record["modules"][""]["settings"]
     assert record["modules"][""]["settings"]["spec"]["__dataclass__"].endswith(":PointReachSpec")
-    buffer = __import__("io").BytesIO()
+    buffer = io.BytesIO()
     torch.save(record, buffer)
     buffer.seek(0)
     assert torch.load(buffer, weights_only=True) == record  # what SB3's loader reads
