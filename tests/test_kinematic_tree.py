@@ -121,7 +121,7 @@ def test_fitted_spheres_cover_every_collision_mesh_face(panda):
     _, _, _, tree = panda
     spheres = link_spheres(tree, PANDA_SPHERES)
     for link, (centers, radii) in spheres.items():
-        for mesh in tree.collision_meshes[link]:
+        for mesh in tree.collisions[link]:
             points = mesh_surface_points(mesh, 16)
             clearance = (np.linalg.norm(points[:, None] - centers[None], axis=2) - radii).min(axis=1)
             assert clearance.max() <= 0, f"{link}: a mesh point {clearance.max():.4f} m outside every sphere"

@@ -62,10 +62,7 @@ def _motion(kind: str, axis: np.ndarray, coordinate: float) -> np.ndarray:
 
 
 def _origin(joint) -> np.ndarray:
-    origin = np.eye(4)
-    origin[:3, :3] = rpy_matrix(*joint.rpy).numpy()
-    origin[:3, 3] = joint.xyz
-    return origin
+    return np.asarray(joint.origin, dtype=np.float64)
 
 
 class KinematicTree(nn.Module):
@@ -74,6 +71,8 @@ class KinematicTree(nn.Module):
     :param tree: from :func:`sb3_rmp2.robots.urdf.read_urdf`.
     :param actuated: the movable joints that ``q`` drives, in ``q``'s order.
     :param held: positions of the other movable joints (default 0), e.g. the Panda's fingers.
+    A mimic joint follows its joint: ``multiplier * q_joint + offset``, driven by ``q`` where that
+    joint is actuated, held where it is held (unless held itself).
     Links are in :attr:`URDFTree.links` order (the root first, at the identity); :meth:`link_index`
     finds one by name. The base is the root link's frame.
 
@@ -99,25 +98,34 @@ class KinematicTree(nn.Module):
         self.links = tree.links
         # Each link: (anchor, constant 4 x 4 transform from the anchor's frame).
         placement = {tree.root: (0, np.eye(4))}
-        anchor_parents, pre_motions, axes, kinds, columns = [], [], [], [], []
+        anchor_parents, pre_motions, axes, kinds, columns, multipliers, offsets = [], [], [], [], [], [], []
         for joint in tree.joints:
             parent_anchor, parent_offset = placement[joint.parent]
             before_motion = parent_offset @ _origin(joint)
             axis = np.asarray(joint.axis, dtype=np.float64)
             axis = axis / np.linalg.norm(axis) if np.linalg.norm(axis) > 0 else axis
-            if joint.name in self.actuated:
+            driver, multiplier, offset = joint.name, 1.0, 0.0
+            if joint.mimic is not None and joint.name not in held and joint.name not in self.actuated:
+                driver, multiplier, offset = joint.mimic
+            if joint.movable and driver in self.actuated:
                 anchor_parents.append(parent_anchor)
                 pre_motions.append(before_motion)
                 axes.append(axis)
                 kinds.append(joint.type)
-                columns.append(self.actuated.index(joint.name))
+                columns.append(self.actuated.index(driver))
+                multipliers.append(multiplier)
+                offsets.append(offset)
                 placement[joint.child] = (len(anchor_parents), np.eye(4))
             else:
-                placement[joint.child] = (parent_anchor, before_motion @ _motion(joint.type, axis, held.get(joint.name, 0.0)))
+                coordinate = multiplier * held.get(driver, 0.0) + offset
+                placement[joint.child] = (parent_anchor, before_motion @ _motion(joint.type, axis, coordinate))
         self.anchor_parents = tuple(anchor_parents)
         self.link_anchors = tuple(placement[link][0] for link in self.links)
         self.register_buffer("columns", torch.tensor(columns, dtype=torch.long), persistent=False)
-        self.identity_columns = columns == list(range(len(columns)))
+        self.identity_columns = columns == list(range(len(self.actuated)))
+        self.mimics = any(m != 1.0 for m in multipliers) or any(o != 0.0 for o in offsets)
+        self.register_buffer("multipliers", torch.tensor(multipliers, dtype=torch.float64), persistent=False)
+        self.register_buffer("mimic_offsets", torch.tensor(offsets, dtype=torch.float64), persistent=False)
         pre = torch.as_tensor(np.stack(pre_motions)) if pre_motions else torch.zeros(0, 4, 4, dtype=torch.float64)
         axes_tensor = torch.as_tensor(np.stack(axes)) if axes else torch.zeros(0, 3, dtype=torch.float64)
         revolute = torch.tensor([kind != "prismatic" for kind in kinds], dtype=torch.float64)
@@ -153,7 +161,9 @@ class KinematicTree(nn.Module):
         if q.dim() != 2 or q.shape[1] != len(self.actuated):
             raise ValueError(f"q must have shape (B, {len(self.actuated)}), got {tuple(q.shape)}")
         dtype = q.dtype
-        coordinates = q if self.identity_columns else q[:, self.columns]  # (B, n), tree order
+        coordinates = q if self.identity_columns else q[:, self.columns]  # (B, n'), tree order (mimics repeat a column)
+        if self.mimics:
+            coordinates = coordinates * self.multipliers.to(dtype) + self.mimic_offsets.to(dtype)
         # The rotation of each joint's child frame in its parent anchor's frame, (B, n, 3, 3):
         # P + sin(q) (P K) + (1 - cos(q)) (P K^2), as one contraction with the constants.
         weights = torch.stack((torch.ones_like(coordinates), coordinates.sin(), 1 - coordinates.cos()), dim=-1)
