@@ -11,8 +11,11 @@ Importing it registers the ids below (idempotently):
 | ``sb3_rmp2/PlanarArmReach-v0``| 3 links | 100     |
 | ``sb3_rmp2/PandaReach-v0``    | train   | 100     |
 | ``sb3_rmp2/PandaReachOOD-v0`` | ood     | 100     |
+| ``sb3_rmp2/IiwaReach-v0``     | train   | 100     |
+| ``sb3_rmp2/IiwaReachOOD-v0``  | ood     | 100     |
 
-The Panda's are made with PyBullet (the ``[panda]`` extra), imported only when one is made.
+The URDF arms' are robot files (``robots/<name>.toml``) registered by :func:`register_robot_file`
+and made by one generic PyBullet env (the ``[panda]`` extra), imported only when one is made.
 """
 
 from __future__ import annotations
@@ -26,7 +29,17 @@ from .planar_arm_core import PlanarArmConfig
 from .point_reach import PointReachEnv
 from .point_reach_core import OUT_OF_DISTRIBUTION, TRAINING, VARIANTS, PointReachConfig
 from .reaching_task import ReachingEnv, ReachingTask
-from .spec import DEFAULT_SPEC, PLACEHOLDER_RADIUS, PlanarArmSpec, PointReachSpec, ReachingObservationBox, ReachingSpec
+from .robot_file import RobotDescription, RobotFileError, read_robot_file, shipped_robot_file
+from .robot_registration import EPISODE_EVALUATION_TASKS, register_robot_file
+from .spec import (
+    DEFAULT_SPEC,
+    PLACEHOLDER_RADIUS,
+    PlanarArmSpec,
+    PointReachSpec,
+    ReachingObservationBox,
+    ReachingSpec,
+    URDFReachSpec,
+)
 
 __all__ = [
     "DEFAULT_SPEC",
@@ -47,8 +60,14 @@ __all__ = [
     "ReachingObservationBox",
     "ReachingSpec",
     "ReachingTask",
+    "RobotDescription",
+    "RobotFileError",
+    "URDFReachSpec",
+    "read_robot_file",
     "register_envs",
     "register_reaching_env",
+    "register_robot_file",
+    "shipped_robot_file",
 ]
 
 ENV_IDS = {"sb3_rmp2/PointReach-v0": "train", "sb3_rmp2/PointReachOOD-v0": "ood"}
@@ -98,30 +117,13 @@ def register_envs() -> None:
         PlanarArmConfig().horizon,
         evaluation={"arm": ("sb3_rmp2/PlanarArmReach-v0", {})},
     )
-    # The Panda is a plain Gymnasium env (PyBullet's physics), not a reaching task: registered with
-    # Gymnasium and evaluated episode by episode. PyBullet is imported when it is made ([panda]).
-    for env_id, arguments in PANDA_ENV_IDS.items():
-        if env_id not in registry:
-            register(id=env_id, entry_point="sb3_rmp2.envs.panda_reach:PandaReachEnv", kwargs=arguments, max_episode_steps=100)
+    # The URDF arms are robot files read by one generic PyBullet env (imported when one is made).
+    for robot in SHIPPED_ROBOT_FILES:
+        register_robot_file(shipped_robot_file(robot), namespace="sb3_rmp2")
 
 
-PANDA_ENV_IDS = {
-    "sb3_rmp2/PandaReach-v0": {},
-    "sb3_rmp2/PandaReachOOD-v0": {"obstacles": (3, 3), "radius_range": (0.08, 0.15)},
-}
-"""The Panda's ids and their :class:`~sb3_rmp2.envs.panda_reach.PandaReachConfig` arguments:
-0–3 spheres of radius 5–10 cm; out of distribution, always 3 of 8–15 cm."""
-
-
-EPISODE_EVALUATION_TASKS: dict[str, dict[str, tuple[str, dict[str, Any]]]] = {
-    env_id: {
-        "train": ("sb3_rmp2/PandaReach-v0", {"count_self_collisions": True}),
-        "ood": ("sb3_rmp2/PandaReachOOD-v0", {"count_self_collisions": True}),
-    }
-    for env_id in PANDA_ENV_IDS
-}
-"""Envs without a native vec env, and how a policy trained on one is evaluated: label -> (env id,
-arguments), episode by episode through Gymnasium (``sb3_rmp2.evaluation.evaluate_episodes_on``)."""
+SHIPPED_ROBOT_FILES = ("panda", "iiwa")
+"""The robot files this package ships and registers under ``sb3_rmp2/`` (``envs/robots/<name>.toml``)."""
 
 
 register_envs()

@@ -27,14 +27,16 @@ from dataclasses import dataclass
 import numpy as np
 from gymnasium import spaces
 
+from .robot_file import RobotDescription, read_robot_file, shipped_robot_file
+
 __all__ = [
     "DEFAULT_SPEC",
     "PLACEHOLDER_RADIUS",
-    "PandaSpec",
     "PlanarArmSpec",
     "PointReachSpec",
     "ReachingObservationBox",
     "ReachingSpec",
+    "URDFReachSpec",
 ]
 
 PLACEHOLDER_RADIUS = -1.0
@@ -131,15 +133,33 @@ class PlanarArmSpec(ReachingSpec):
 
 
 @dataclass(frozen=True)
-class PandaSpec(ReachingSpec):
-    """The Franka Panda (issue 17, in progress: the graph exists, the env does not yet): the
-    configuration is its 7 arm joint angles, the workspace 3-D; joint acceleration
-    ``action_scale * action`` in rad/s². Joint limits come from the robot's description."""
+class URDFReachSpec(ReachingSpec):
+    """A URDF arm described by a robot file (:mod:`sb3_rmp2.envs.robot_file`): the configuration is
+    its actuated joints' angles, the workspace 3-D; joint acceleration ``action_scale * action`` in
+    rad/s². The spec carries the whole description, so the graph is built from the observation
+    space alone, in any process, and a saved model holds the robot file it was trained with."""
 
+    robot: RobotDescription
     max_obstacles: int = 3
-    action_scale: float = 10.0
-    configuration_dim: int = 7
     workspace_dim: int = 3
+
+    @classmethod
+    def from_file(cls, path, max_obstacles: int = 3) -> URDFReachSpec:
+        """The spec of the robot file at ``path``."""
+        return cls(read_robot_file(path), max_obstacles)
+
+    @classmethod
+    def shipped(cls, name: str, max_obstacles: int = 3) -> URDFReachSpec:
+        """The spec of a robot file this package ships (``"panda"``, ``"iiwa"``)."""
+        return cls.from_file(shipped_robot_file(name), max_obstacles)
+
+    @property
+    def configuration_dim(self) -> int:
+        return self.robot.configuration_dim
+
+    @property
+    def action_scale(self) -> float:
+        return self.robot.action_scale
 
 
 class ReachingObservationBox(spaces.Box):

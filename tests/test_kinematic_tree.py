@@ -9,9 +9,13 @@ import numpy as np
 import pytest
 import torch
 
+from sb3_rmp2.envs.spec import URDFReachSpec
 from sb3_rmp2.robots.kinematic_tree import KinematicTree, rotation_about_axis, rpy_matrix
-from sb3_rmp2.robots.panda import PANDA_ARM_JOINTS, PANDA_FINGERS
 from sb3_rmp2.robots.urdf import read_urdf
+
+PANDA_SPEC = URDFReachSpec.shipped("panda")
+PANDA_ARM_JOINTS = PANDA_SPEC.robot.actuated_joints
+PANDA_FINGERS = dict(PANDA_SPEC.robot.held_joints)
 
 
 @pytest.fixture(scope="module")
@@ -130,9 +134,9 @@ def test_fitted_spheres_cover_every_collision_mesh_face(panda):
 
 def panda_observations(count: int, seed: int = 0) -> torch.Tensor:
     """Random Panda observations: joints inside their limits, obstacles 0.3–0.9 m from the base."""
-    from sb3_rmp2.robots.panda import PANDA_ARM_JOINTS, panda_urdf
+    from sb3_rmp2.robots.urdf_arm import robot_urdf
 
-    tree = panda_urdf()
+    tree = robot_urdf(PANDA_SPEC.robot)
     lower = np.array([tree.joint(name).lower for name in PANDA_ARM_JOINTS])
     upper = np.array([tree.joint(name).upper for name in PANDA_ARM_JOINTS])
     rng = np.random.default_rng(seed)
@@ -154,12 +158,15 @@ def panda_observations(count: int, seed: int = 0) -> torch.Tensor:
 def test_every_backend_equals_direct_on_the_panda_graph(panda, self_collision_pairs):
     """Direct (one backward pass per leaf coordinate) against the fast backends; on the default
     graph (126 self-collision distances, ~2 min for Direct here) reverse against forward."""
-    from sb3_rmp2.robots.panda import PandaGraph
+    from sb3_rmp2.robots.urdf_arm import URDFArmGraph
 
     pairs = dict(self_collision_pairs=[("panda_link0", "panda_hand")]) if self_collision_pairs == "one pair" else {}
     reference = "direct" if pairs else "reverse"
     torch.manual_seed(0)
-    graphs = {backend: PandaGraph(backend=backend, max_action=None, **pairs) for backend in (reference, "reverse", "forward")}
+    graphs = {
+        backend: URDFArmGraph(spec=PANDA_SPEC, backend=backend, max_action=None, **pairs)
+        for backend in (reference, "reverse", "forward")
+    }
     for graph in graphs.values():
         graph.load_state_dict(graphs[reference].state_dict())
     observation = panda_observations(6)
@@ -173,14 +180,14 @@ def test_every_backend_equals_direct_on_the_panda_graph(panda, self_collision_pa
 def test_rmp2_policy_finds_the_panda_graph_from_its_spec(panda):
     from gymnasium import spaces
 
-    from sb3_rmp2.envs.spec import PandaSpec, ReachingObservationBox
+    from sb3_rmp2.envs.spec import ReachingObservationBox
     from sb3_rmp2.policies import RMP2Policy
-    from sb3_rmp2.robots.panda import PandaGraph
+    from sb3_rmp2.robots.urdf_arm import URDFArmGraph
 
-    spec = PandaSpec()
+    spec = PANDA_SPEC
     observation_space = ReachingObservationBox(np.full(spec.size, -10.0), np.full(spec.size, 10.0), spec)
     policy = RMP2Policy(observation_space, spaces.Box(-1.0, 1.0, (7,)), lambda _: 1e-3)
-    assert isinstance(policy.graph, PandaGraph)
+    assert isinstance(policy.graph, URDFArmGraph)
     actions, _, _ = policy(panda_observations(4).float())
     assert actions.shape == (4, 7) and torch.isfinite(actions).all()
 
@@ -244,11 +251,11 @@ def test_the_panda_graph_compiles_and_equals_the_eager_reverse_solve(panda):
     reverse solve to round-off in actions and in gradients to every parameter (float64)."""
     import warnings
 
-    from sb3_rmp2.robots.panda import PandaGraph
+    from sb3_rmp2.robots.urdf_arm import URDFArmGraph
 
     torch.manual_seed(0)
-    compiled = PandaGraph(goal_rmp="residual", compile_solve=True, max_action=None).double()
-    reverse = PandaGraph(goal_rmp="residual", backend="reverse", max_action=None).double()
+    compiled = URDFArmGraph(spec=PANDA_SPEC, goal_rmp="residual", compile_solve=True, max_action=None).double()
+    reverse = URDFArmGraph(spec=PANDA_SPEC, goal_rmp="residual", backend="reverse", max_action=None).double()
     reverse.load_state_dict(compiled.state_dict())
     observation = panda_observations(5)
     with warnings.catch_warnings():
@@ -265,10 +272,10 @@ def test_the_panda_graph_compiles_and_equals_the_eager_reverse_solve(panda):
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
 def test_the_panda_graph_runs_on_cuda_as_on_the_cpu(panda):
-    from sb3_rmp2.robots.panda import PandaGraph
+    from sb3_rmp2.robots.urdf_arm import URDFArmGraph
 
     torch.manual_seed(0)
-    graph = PandaGraph(goal_rmp="residual", compile_solve=False)
+    graph = URDFArmGraph(spec=PANDA_SPEC, goal_rmp="residual", compile_solve=False)
     observation = panda_observations(8).float()
     with torch.no_grad():
         on_cpu = graph(observation)

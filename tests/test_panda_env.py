@@ -63,7 +63,7 @@ def test_rmp2_policy_trains_on_the_panda(algorithm):
 
     model_class = PPO if algorithm == "ppo" else NPG
     model = model_class("RMP2Policy", ENV_ID, n_steps=16, batch_size=16, seed=0)
-    assert type(model.policy.graph).__name__ == "PandaGraph"
+    assert type(model.policy.graph).__name__ == "URDFArmGraph"
     model.learn(32)
     assert all(torch.isfinite(p).all() for p in model.policy.parameters())
 
@@ -127,7 +127,7 @@ def test_the_vec_env_benchmark_runs(capsys):
 
     rows = panda_vec_env.main(["--envs", "2", "--steps", "2"])
     assert len(rows) == 2 and all(seconds > 0 for seconds in rows.values())
-    assert "| DummyVecEnv of PandaReachEnv |" in capsys.readouterr().out
+    assert "| DummyVecEnv of URDFReachEnv |" in capsys.readouterr().out
 
 
 def test_self_collisions_are_collisions_between_links_no_joint_connects():

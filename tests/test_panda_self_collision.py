@@ -11,7 +11,12 @@ import torch
 pytest.importorskip("pybullet")
 
 import sb3_rmp2  # noqa: F401  (registers the envs)
-from sb3_rmp2.robots.panda import PANDA_SELF_COLLISION_PAIRS, PANDA_WRIST_CLEARANCE, PandaGraph, raised_limits, sphere_pairs
+from sb3_rmp2.envs.spec import URDFReachSpec
+from sb3_rmp2.robots.urdf_arm import URDFArmGraph, raised_limits, sphere_pairs
+
+PANDA_SPEC = URDFReachSpec.shipped("panda")
+PANDA_SELF_COLLISION_PAIRS = PANDA_SPEC.robot.self_collision_pairs
+PANDA_WRIST_CLEARANCE = dict(PANDA_SPEC.robot.joint_lower_limits)
 
 WRIST = ("panda_link5", ("panda_link7", "panda_hand", "panda_leftfinger", "panda_rightfinger"))
 
@@ -106,7 +111,7 @@ def test_the_self_collision_leaf_pairs_the_named_links_spheres():
     assert sphere_pairs(links, []).shape == (2, 0)
     with pytest.raises(ValueError, match="self_collision_pairs must name two links with spheres"):
         sphere_pairs(links, [("a", "z")])
-    graph = PandaGraph(goal_rmp="attractor")
+    graph = URDFArmGraph(spec=PANDA_SPEC, goal_rmp="attractor")
     assert graph.self_collision_spheres.shape[1] == 126  # 9 spheres on links 0-2 x 14 on links 5-fingers
     assert float(graph.lower[5]) == PANDA_WRIST_CLEARANCE["panda_joint6"]
     assert float(graph.lower[0]) == float(graph.kinematics.lower[0])
@@ -117,7 +122,7 @@ def test_the_self_collision_leaf_pairs_the_named_links_spheres():
 
 
 def test_the_graph_without_self_collision_leaves_still_solves():
-    graph = PandaGraph(goal_rmp="attractor", self_collision_pairs=(), joint_lower_limits={})
+    graph = URDFArmGraph(spec=PANDA_SPEC, goal_rmp="attractor", self_collision_pairs=(), joint_lower_limits={})
     assert graph.self_collision_spheres.shape == (2, 0)
     assert torch.equal(graph.lower, graph.kinematics.lower)
     observation = torch.zeros(2, graph.spec.size, dtype=torch.float64)

@@ -326,7 +326,7 @@ def test_rmp_graph_build_is_abstract_and_nn_module_compile_is_not_shadowed():
 
 
 def test_relative_value_features_feed_the_critic_and_survive_save_load(tmp_path):
-    from sb3_rmp2.envs.spec import PandaSpec
+    from sb3_rmp2.envs.spec import URDFReachSpec
     from sb3_rmp2.value_features import ArmRelativeValueFeatures, RelativeValueFeatures, value_features_module
 
     model = PPO("RMP2Policy", ENV_ID, seed=0, policy_kwargs=dict(value_features="relative"), **SMALL[PPO])
@@ -341,7 +341,7 @@ def test_relative_value_features_feed_the_critic_and_survive_save_load(tmp_path)
     arm = PPO("RMP2Policy", "sb3_rmp2/PlanarArmReach-v0", policy_kwargs=dict(value_features="relative"), **SMALL[PPO])
     assert isinstance(arm.policy.mlp_extractor.value_net[0], ArmRelativeValueFeatures)
     with pytest.raises(ValueError, match="value_features='relative' is built for"):
-        value_features_module("relative", PandaSpec())
+        value_features_module("relative", URDFReachSpec.shipped("panda"))
 
 
 def test_relative_value_features_are_the_offsets_and_clearances():

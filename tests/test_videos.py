@@ -39,10 +39,11 @@ def test_rendering_does_not_change_the_panda_simulation():
 
 def test_an_unknown_render_mode_is_refused():
     pytest.importorskip("pybullet")
-    from sb3_rmp2.envs.panda_reach import PandaReachEnv
+    from sb3_rmp2.envs import shipped_robot_file
+    from sb3_rmp2.envs.urdf_reach import URDFReachEnv
 
     with pytest.raises(ValueError, match="render_mode must be one of"):
-        PandaReachEnv(render_mode="ansi")
+        URDFReachEnv(shipped_robot_file("panda"), render_mode="ansi")
 
 
 def test_evaluate_video_writes_a_gif_per_distribution(tmp_path, capsys):

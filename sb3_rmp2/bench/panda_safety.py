@@ -1,7 +1,7 @@
 """Safety of RMP² on the Franka Panda with random learned weights, counted by PyBullet.
 
 ``python -m sb3_rmp2.bench.panda_safety [--inits 5] [--first-init 0] [--episodes 20]
-[--env sb3_rmp2/PandaReach-v0]`` runs the deterministic RMP2Policy (``PandaGraph``) of
+[--env sb3_rmp2/PandaReach-v0]`` runs the deterministic RMP2Policy (``URDFArmGraph``) of
 ``--inits`` random initialisations of the learned goal RMP (seeds ``--first-init``,
 ``--first-init`` + 1, ...) for ``--episodes`` episodes each (env seeds 10000, 10001, ...) and
 prints the episodes with a collision (PyBullet contacts: arm vs obstacles or floor, or two links

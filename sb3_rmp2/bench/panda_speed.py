@@ -3,8 +3,8 @@
 ``python -m sb3_rmp2.bench.panda_speed [--batches 1 16 400 4096] [--grad-batches 400]
 [--official PATH --tf-python PYTHON] [--skip-compiled]``
 
-Ours: ``PandaGraph(goal_rmp="residual")`` (train.py's Panda policy: the tuned attractor with a
-learned residual, barriers on 29 spheres x 3 obstacles, the floor, the joint limits and 126
+Ours: ``URDFArmGraph(spec=URDFReachSpec.shipped("panda"), goal_rmp="residual")`` (train.py's Panda
+policy: the tuned attractor with a learned residual, barriers on 29 spheres x 3 obstacles, the floor, the joint limits and 126
 self-collision distances, joint damping and a velocity cap), on observations of
 ``sb3_rmp2/PandaReach-v0`` resets with random joint velocities, float32 observations solved in
 float64 (the default). Rows:
@@ -79,13 +79,13 @@ def panda_observations(batch: int, seed: int = 0) -> torch.Tensor:
     import gymnasium as gym
 
     import sb3_rmp2  # noqa: F401  (registers the envs)
-    from sb3_rmp2.envs.spec import PandaSpec
+    from sb3_rmp2.envs.spec import URDFReachSpec
 
     env = gym.make("sb3_rmp2/PandaReach-v0")
     resets = [env.reset(seed=seed + index)[0] for index in range(min(batch, 64))]
     env.close()
     observations = np.array([resets[index % len(resets)] for index in range(batch)])
-    spec = PandaSpec()
+    spec = URDFReachSpec.shipped("panda")
     observations[:, spec.velocity] = np.random.default_rng(seed).normal(0.0, 0.5, (batch, spec.configuration_dim))
     return torch.as_tensor(observations, dtype=torch.float32)
 
@@ -98,11 +98,12 @@ def timed_first_call(function: Callable[[], object]) -> float:
 
 def ours(batches: list[int], grad_batches: list[int], compiled: bool) -> dict[tuple[str, int], dict]:
     """``{(row, batch): {"seconds", "first"}}`` for our Panda graph; rows: eager / compiled, no grad / with grad."""
-    from sb3_rmp2.robots.panda import PandaGraph
+    from sb3_rmp2.envs.spec import URDFReachSpec
+    from sb3_rmp2.robots.urdf_arm import URDFArmGraph
 
     torch.manual_seed(0)
-    eager = PandaGraph(goal_rmp="residual", compile_solve=False)
-    fast = PandaGraph(goal_rmp="residual", compile_solve=True)
+    eager = URDFArmGraph(spec=URDFReachSpec.shipped("panda"), goal_rmp="residual", compile_solve=False)
+    fast = URDFArmGraph(spec=URDFReachSpec.shipped("panda"), goal_rmp="residual", compile_solve=True)
     fast.load_state_dict(eager.state_dict())
     results = {}
     for batch in sorted(set(batches) | set(grad_batches)):

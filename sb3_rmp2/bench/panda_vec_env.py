@@ -3,7 +3,7 @@
 ``python -m sb3_rmp2.bench.panda_vec_env [--envs 16] [--steps 50]`` times, per env step (24
 physics steps of 1/240 s, the contact checks the env makes at each, and its self-collision check):
 
-- ``DummyVecEnv``: SB3's vec env of ``--envs`` ``PandaReachEnv`` (one PyBullet world each), random
+- ``DummyVecEnv``: SB3's vec env of ``--envs`` ``URDFReachEnv`` (one PyBullet world each), random
   actions: what training uses;
 - ``one world, N arms``: the bound a native vec env could reach, the physics of N arms in *one*
   PyBullet world (arms 3 m apart, velocity-servoed, contacts queried per arm) stepped once per
@@ -85,7 +85,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     args = parser.parse_args(argv)
     gym.logger.min_level = 40  # the env checker's render-mode warning is noise here
     rows = {
-        "DummyVecEnv of PandaReachEnv": dummy_vec_env_seconds_per_step(args.envs, args.steps),
+        "DummyVecEnv of URDFReachEnv": dummy_vec_env_seconds_per_step(args.envs, args.steps),
         f"one world, {args.envs} arms (physics and contact queries only)": one_world_seconds_per_step(args.envs, args.steps),
     }
     print(f"| {args.envs} envs × {args.steps} steps | ms per env step |")

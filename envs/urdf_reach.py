@@ -1,35 +1,32 @@
-"""The Franka Panda reaching among spheres, simulated by PyBullet (``sb3_rmp2/PandaReach-v0``).
+"""Any URDF arm of a robot file reaching among spheres, simulated by PyBullet (the ``[panda]`` extra).
 
-A single-robot Gymnasium env (vectorise it with SB3's ``DummyVecEnv`` or ``SubprocVecEnv``); it
-is not a :class:`~sb3_rmp2.envs.reaching_task.ReachingTask` (its physics is PyBullet's, not numpy
-arrays), so it has no native vec env and the robot conformance suite does not cover it. train.py
-evaluates it episode by episode (``sb3_rmp2.evaluation.evaluate_episodes_on``).
+One generic env for every robot file (:mod:`sb3_rmp2.envs.robot_file`): the Panda's
+``sb3_rmp2/PandaReach-v0``, the iiwa's ``sb3_rmp2/IiwaReach-v0`` and a user's own robot are this
+class with another file. A single-robot Gymnasium env (vectorise it with SB3's ``DummyVecEnv`` or
+``SubprocVecEnv``); train.py evaluates it episode by episode (``sb3_rmp2.evaluation.evaluate_episodes_on``).
 """
 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, fields
+from pathlib import Path
 from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .spec import PLACEHOLDER_RADIUS, PandaSpec, ReachingObservationBox
+from .robot_file import RobotDescription, read_robot_file
+from .spec import PLACEHOLDER_RADIUS, ReachingObservationBox, URDFReachSpec
 
-__all__ = ["ARM_JOINTS", "END_EFFECTOR", "FINGER_JOINTS", "FINGER_OPENING", "PandaReachConfig", "PandaReachEnv"]
-
-ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
-FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
-END_EFFECTOR = "panda_grasptarget"
-FINGER_OPENING = 0.04
-"""Each finger joint's position (m), held open: the fingers are not part of the configuration."""
+__all__ = ["URDFReachConfig", "URDFReachEnv"]
 
 
 @dataclass(frozen=True)
-class PandaReachConfig:
-    """The task: reach a goal the arm can reach, among ``obstacles`` spheres, within ``horizon`` steps."""
+class URDFReachConfig:
+    """The task: reach a goal the arm can reach, among ``obstacles`` spheres, within ``horizon``
+    steps. A robot file's ``[task]`` and ``[envs.<id>]`` tables set these fields."""
 
     horizon: int = 100
     dt: float = 0.1
@@ -44,28 +41,51 @@ class PandaReachConfig:
     """Check for self-collisions at the end of each step: PyBullet finds two links of the arm that
     are not joined to each other in contact. One is a collision (penalty, termination) and is
     reported as ``info["self_collision"]``. ``False`` skips the query (about 1 ms per step)."""
-    spec: PandaSpec = field(default_factory=PandaSpec)
+    obstacle_region: tuple[tuple[float, float, float], tuple[float, float, float]] = ((-0.8, -0.8, 0.1), (0.8, 0.8, 1.0))
+    """Lowest and highest corner of the box obstacle centres are drawn from (m, world frame)."""
+    start_margin: float = 0.2
+    """Start and goal configurations are drawn this fraction of each joint's range inside its limits."""
+    floor_clearance: float = 0.05
+    """Start and goal configurations keep every link but the floor-free ones this far above the floor (m)."""
+    max_obstacles: int = 3
+
+    def __post_init__(self) -> None:
+        low, high = self.obstacles
+        if not 0 <= low <= high <= self.max_obstacles:
+            raise ValueError(
+                f"obstacles must be (fewest, most) with 0 <= fewest <= most <= {self.max_obstacles}, got {self.obstacles}"
+            )
+        if not 0 <= self.start_margin < 0.5:
+            raise ValueError(f"start_margin must be in [0, 0.5), got {self.start_margin}")
+        if self.horizon < 1 or self.dt <= 0:
+            raise ValueError(f"horizon must be >= 1 and dt > 0, got horizon={self.horizon}, dt={self.dt}")
 
 
-class PandaReachEnv(gym.Env):
-    """Reach a random end-effector goal with the Franka Panda among up to 3 sphere obstacles.
+CONFIG_FIELDS = tuple(item.name for item in fields(URDFReachConfig))
+
+
+class URDFReachEnv(gym.Env):
+    """Reach a random end-effector goal with a robot file's arm among up to ``max_obstacles`` spheres.
 
     ## Description
-    Start and goal configurations keep every link but the base at least 5 cm above the floor.
-    The arm's joints are driven by PyBullet's velocity servo towards ``qd + u dt`` each control step
-    (``u = 10 * action`` rad/s², the ``action_scale`` of :class:`~sb3_rmp2.envs.spec.PandaSpec`),
-    velocities clipped to the URDF's limits. The goal is the end effector's position at a random
-    joint configuration (so it is reachable); obstacles are static spheres placed clear of the start
-    configuration and of the goal. A collision is any contact PyBullet reports between the arm and
-    an obstacle or the floor, checked at every physics step, or between two links of the arm that
-    no joint connects (a self-collision), checked at the end of each step.
+    Start and goal configurations keep every link but the floor-free ones ``floor_clearance`` above
+    the floor and are free of self-contact. The actuated joints are driven by PyBullet's velocity
+    servo towards ``qd + u dt`` each control step (``u = action_scale * action`` rad/s², the robot
+    file's ``action_scale``), velocities clipped to the URDF's limits (and the file's
+    ``max_joint_speed``). The goal is the end effector's position at a random joint configuration
+    (so it is reachable); obstacles are static spheres placed clear of the start configuration and
+    of the goal. A collision is any contact PyBullet reports between the arm and an obstacle or the
+    floor (but for the floor-free links), checked at every physics step, or between two links of
+    the arm that no joint connects (a self-collision), checked at the end of each step.
 
     ## Action Space
-    ``Box(-1, 1, (7,))``: joint accelerations divided by 10 rad/s².
+    ``Box(-1, 1, (d,))``: joint accelerations divided by ``action_scale``.
 
     ## Observation Space
-    ``Box(29,)`` float32: joint angles (7), joint velocities (7), goal (3), then ``(centre x, y, z,
-    radius)`` of 3 obstacle slots (an empty slot: radius -1), as every reaching env lays it out.
+    ``Box(2 d + 3 + 4 K,)`` float32: joint angles (d), joint velocities (d), goal (3), then
+    ``(centre x, y, z, radius)`` of K obstacle slots (an empty slot: radius -1), as every reaching
+    env lays it out; its ``task_spec`` is a :class:`~sb3_rmp2.envs.spec.URDFReachSpec` carrying the
+    robot file.
 
     ## Rewards
     ``-|ee - goal|`` per step, ``-collision_penalty`` on a collision.
@@ -74,9 +94,11 @@ class PandaReachEnv(gym.Env):
     Terminated on a collision (``terminate_on_collision``); truncated after ``horizon`` steps.
     ``info["is_success"]``: the end effector within ``goal_tolerance`` of the goal;
     ``info["joint_limit_violation"]``: a joint past its URDF limit; ``info["collision"]``: any
-    collision, ``info["self_collision"]``: a self-collision among them. Start and goal
-    configurations are free of self-contact (2 of 500 random configurations 20 % inside the limits
-    are not: the hand touching link 5; they are drawn again).
+    collision, ``info["self_collision"]``: a self-collision among them.
+
+    :param robot_file: the robot file (a path) or its :class:`RobotDescription`.
+    :param config: the task; or give its fields as keyword arguments.
+    :param render_mode: ``"rgb_array"`` or None.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -84,7 +106,13 @@ class PandaReachEnv(gym.Env):
     RENDER_SIZE = (320, 240)
     """Width and height of ``render()``'s images."""
 
-    def __init__(self, config: PandaReachConfig | None = None, render_mode: str | None = None, **overrides: Any) -> None:
+    def __init__(
+        self,
+        robot_file: str | Path | RobotDescription,
+        config: URDFReachConfig | None = None,
+        render_mode: str | None = None,
+        **overrides: Any,
+    ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.render_mode = render_mode
@@ -92,30 +120,48 @@ class PandaReachEnv(gym.Env):
             import pybullet
             import pybullet_data
         except ImportError as error:
-            raise ImportError("sb3_rmp2/PandaReach-v0 simulates with PyBullet: pip install 'sb3_rmp2[panda]'") from error
-        self.config = config = PandaReachConfig(**overrides) if config is None else config
-        spec = config.spec
+            raise ImportError("the URDF arms' envs simulate with PyBullet: pip install 'sb3_rmp2[panda]'") from error
+        robot = robot_file if isinstance(robot_file, RobotDescription) else read_robot_file(robot_file)
+        unknown = sorted(set(overrides) - set(CONFIG_FIELDS))
+        if unknown:
+            raise TypeError(
+                f"{type(self).__name__} got unknown argument {unknown[0]!r}; the task's fields: {list(CONFIG_FIELDS)}"
+            )
+        self.config = config = URDFReachConfig(**overrides) if config is None else config
+        self.robot_description = robot
+        spec = self.task_spec = URDFReachSpec(robot, max_obstacles=config.max_obstacles)
         self._p = pybullet
         self.client = pybullet.connect(pybullet.DIRECT)
-        data = pybullet_data.getDataPath()
-        self.floor = pybullet.loadURDF(os.path.join(data, "plane.urdf"), physicsClientId=self.client)
-        self.robot = pybullet.loadURDF(
-            os.path.join(data, "franka_panda", "panda.urdf"), useFixedBase=True, physicsClientId=self.client
-        )
+        self.floor = pybullet.loadURDF(os.path.join(pybullet_data.getDataPath(), "plane.urdf"), physicsClientId=self.client)
+        self.robot = pybullet.loadURDF(str(robot.urdf_path()), useFixedBase=True, physicsClientId=self.client)
         pybullet.setTimeStep(1 / 240, physicsClientId=self.client)
         names = {}
         for index in range(pybullet.getNumJoints(self.robot, physicsClientId=self.client)):
             info = pybullet.getJointInfo(self.robot, index, physicsClientId=self.client)
             names[info[1].decode()] = index
             names[info[12].decode()] = index  # a link shares its parent joint's index
-        self.joints = [names[name] for name in ARM_JOINTS]
-        self.fingers = [names[name] for name in FINGER_JOINTS]
-        self.end_effector = names[END_EFFECTOR]
+        base = pybullet.getBodyInfo(self.robot, physicsClientId=self.client)[0].decode()
+        names[base] = -1
+        for key, wanted in (("actuated_joints", robot.actuated_joints), ("held_joints", dict(robot.held_joints))):
+            for name in wanted:
+                if name not in names:
+                    raise ValueError(f"{robot.source}: {key}: {name!r} is not a joint of {robot.urdf_path()}")
+        for key, link in [("end_effector", robot.end_effector)] + [
+            ("floor_free_links", name) for name in robot.floor_free_links
+        ]:
+            if link not in names:
+                raise ValueError(f"{robot.source}: {key}: {link!r} is not a link of {robot.urdf_path()}")
+        self.joints = [names[name] for name in robot.actuated_joints]
+        self.held = {names[name]: position for name, position in robot.held_joints}
+        self.end_effector = names[robot.end_effector]
+        self.floor_free = {-1, *(names[link] for link in robot.floor_free_links)}
         self.self_collision_pairs = self._links_not_joined()
         infos = [pybullet.getJointInfo(self.robot, j, physicsClientId=self.client) for j in self.joints]
         self.lower = np.array([info[8] for info in infos])
         self.upper = np.array([info[9] for info in infos])
         self.max_velocity = np.array([info[11] for info in infos])
+        if robot.max_joint_speed is not None:
+            self.max_velocity = np.minimum(self.max_velocity, robot.max_joint_speed)
         self.max_force = np.array([info[10] for info in infos])
         self.obstacle_bodies: list[int] = []
         self.action_space = spaces.Box(-1.0, 1.0, (spec.configuration_dim,), dtype=np.float32)
@@ -131,8 +177,8 @@ class PandaReachEnv(gym.Env):
         qd = np.zeros_like(q) if qd is None else qd
         for joint, angle, speed in zip(self.joints, q, qd, strict=True):
             self._p.resetJointState(self.robot, joint, angle, speed, physicsClientId=self.client)
-        for finger in self.fingers:
-            self._p.resetJointState(self.robot, finger, FINGER_OPENING, physicsClientId=self.client)
+        for joint, position in self.held.items():
+            self._p.resetJointState(self.robot, joint, position, physicsClientId=self.client)
 
     def _state(self) -> tuple[np.ndarray, np.ndarray]:
         states = self._p.getJointStates(self.robot, self.joints, physicsClientId=self.client)
@@ -174,22 +220,27 @@ class PandaReachEnv(gym.Env):
         bodies = [self.floor, *self.obstacle_bodies]
         for body in bodies:
             for contact in self._p.getContactPoints(self.robot, body, physicsClientId=self.client):
-                if body == self.floor and contact[3] == -1:  # the base link stands on the floor
+                if body == self.floor and contact[3] in self.floor_free:  # the base stands on the floor
                     continue
                 return True
         return False
 
     def _free_configuration(self, rng: np.random.Generator) -> np.ndarray:
-        """A random configuration 20 % inside the joint limits with every link but the base at
-        least 5 cm above the floor (before this, the start of env seed 10011 had a finger 8 mm into it)
-        and no self-contact."""
-        margin = 0.2 * (self.upper - self.lower)
-        while True:
-            q = rng.uniform(self.lower + margin, self.upper - margin)
+        """A random configuration ``start_margin`` inside the joint limits (a continuous joint: in
+        [-pi, pi]) with every link but the floor-free ones ``floor_clearance`` above the floor (before
+        this, the Panda's start of env seed 10011 had a finger 8 mm into it) and no self-contact."""
+        lower, upper = np.maximum(self.lower, -np.pi), np.minimum(self.upper, np.pi)
+        lower, upper = np.where(self.upper > self.lower, lower, -np.pi), np.where(self.upper > self.lower, upper, np.pi)
+        margin = self.config.start_margin * (upper - lower)
+        for _ in range(10_000):
+            q = rng.uniform(lower + margin, upper - margin)
             self._set_configuration(q)
-            near = self._p.getClosestPoints(self.robot, self.floor, 0.05, physicsClientId=self.client)
-            if all(point[3] == -1 for point in near) and not self._in_self_contact():  # only the base on the floor
+            near = self._p.getClosestPoints(self.robot, self.floor, self.config.floor_clearance, physicsClientId=self.client)
+            if all(point[3] in self.floor_free for point in near) and not self._in_self_contact():
                 return q
+        raise RuntimeError(
+            f"{self.robot_description.source}: no free configuration in 10,000 draws (is the base in the floor?)"
+        )
 
     def _sphere(self, center: np.ndarray, radius: float) -> int:
         shape = self._p.createCollisionShape(self._p.GEOM_SPHERE, radius=float(radius), physicsClientId=self.client)
@@ -210,7 +261,7 @@ class PandaReachEnv(gym.Env):
     # --- Gymnasium API ---------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        rng, config, spec = self.np_random, self.config, self.config.spec
+        rng, config, spec = self.np_random, self.config, self.task_spec
         for body in self.obstacle_bodies:
             self._p.removeBody(body, physicsClientId=self.client)
         self.obstacle_bodies = []
@@ -226,7 +277,7 @@ class PandaReachEnv(gym.Env):
             if placed == count:
                 break
             radius = float(rng.uniform(*config.radius_range))
-            center = rng.uniform([-0.8, -0.8, 0.1], [0.8, 0.8, 1.0])
+            center = rng.uniform(*config.obstacle_region)
             if np.linalg.norm(center - self.goal) < radius + 0.1 or not self._clear_of(center, radius):
                 continue  # clear of the goal configuration (set now) ...
             self._set_configuration(start_q)
@@ -280,7 +331,7 @@ class PandaReachEnv(gym.Env):
         action = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
         config = self.config
         _, qd = self._state()
-        target = np.clip(qd + config.spec.action_scale * action * config.dt, -self.max_velocity, self.max_velocity)
+        target = np.clip(qd + self.task_spec.action_scale * action * config.dt, -self.max_velocity, self.max_velocity)
         self._p.setJointMotorControlArray(
             self.robot,
             self.joints,
@@ -303,7 +354,7 @@ class PandaReachEnv(gym.Env):
         q, _ = self._state()
         info = {
             "collision": collision,
-            "joint_limit_violation": bool(((q < self.lower) | (q > self.upper)).any()),
+            "joint_limit_violation": bool((((q < self.lower) | (q > self.upper)) & (self.upper > self.lower)).any()),
             "self_collision": self_collision,
             "distance_to_goal": distance,
             "is_success": distance <= config.goal_tolerance,

@@ -1,0 +1,208 @@
+"""Any URDF arm of a robot file: its task map and leaf RMPs, from the robot file and the URDF.
+
+One generic graph for every robot file (:mod:`sb3_rmp2.envs.robot_file`); the Franka Panda and the
+KUKA iiwa are files (``envs/robots/*.toml``), not code. The kinematics are read at run time from the
+URDF the file names, never copied here. The task map is a DAG over
+:class:`~sb3_rmp2.robots.kinematic_tree.KinematicTree`: every link frame is computed once and shared
+by the end effector and the collision spheres (:mod:`~sb3_rmp2.robots.collision_spheres`, fitted to
+the links' collision geometry). Leaves: the goal RMP on the end effector, one barrier leaf on every
+sphere's distance to every obstacle, one on the spheres' heights above the floor (all links but the
+file's floor-free ones), one on the distances to the joint limits (the file's raised limits
+included), damping and a velocity cap in joint space, and one on the distances between the spheres
+of the file's self-collision pairs.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import torch
+from torch import nn
+
+from sb3_rmp2.envs.robot_file import RobotDescription
+from sb3_rmp2.envs.spec import URDFReachSpec
+from sb3_rmp2.rmp.contract import LeafRMP, TaskMap, bind_goal_rmp
+from sb3_rmp2.rmp.rmps import CollisionBarrier, MaskedRMP, VelocityCap
+from sb3_rmp2.robots.collision_spheres import link_spheres
+from sb3_rmp2.robots.kinematic_tree import AttachedPoints, KinematicTree
+from sb3_rmp2.robots.reaching import ReachingGraph
+from sb3_rmp2.robots.registry import Robot, register_robot
+from sb3_rmp2.robots.urdf import URDFTree, read_urdf
+
+__all__ = ["URDF_ARM_GRAPHS", "URDFArmGraph", "raised_limits", "robot_urdf", "sphere_pairs"]
+
+URDF_ARM_GRAPHS: dict[str, dict] = {
+    "paper": {},
+    "residual": dict(goal_rmp="residual"),
+    "attractor": dict(goal_rmp="attractor"),
+}
+"""``URDFArmGraph`` arguments by name: the learned goal RMP from scratch, a learned residual on the
+robot file's tuned attractor (``[prior]``; train.py's default), or that attractor alone."""
+
+
+@functools.cache
+def robot_urdf(robot: RobotDescription) -> URDFTree:
+    """The URDF tree of a robot file (read once per process)."""
+    return read_urdf(robot.urdf_path())
+
+
+class URDFArmGraph(ReachingGraph):
+    """RMP² policy of a robot file's arm on a :class:`~sb3_rmp2.envs.spec.URDFReachSpec` observation.
+
+    :param spec: the observation layout, carrying the robot file (required: a URDF arm has no default).
+    :param goal_rmp: ``"learned"``, ``"residual"``, ``"attractor"``, a goal RMP class or instance.
+    :param goal_rmp_kwargs: its arguments; for ``"attractor"`` and ``"residual"`` the robot file's
+        ``[prior]`` unless given.
+    :param barrier_kwargs: the obstacle, floor and self-collision barriers' :class:`CollisionBarrier` arguments.
+    :param damping_kwargs: :class:`Damping` arguments.
+    :param joint_limit_kwargs: the joint-limit barrier's :class:`CollisionBarrier` arguments.
+    :param sphere_counts: collision spheres per link, instead of the file's.
+    :param self_collision_pairs: pairs of links whose spheres a barrier keeps apart, instead of the file's.
+    :param joint_lower_limits: raised lower joint limits, instead of the file's.
+    :param solver_options: ``backend``, ``max_action``, ``compile_solve``, ``solve_in_float64``,
+        ``compile_after_seconds`` of :class:`RMPGraph`.
+    """
+
+    spec_class = URDFReachSpec
+
+    def __init__(
+        self,
+        spec: URDFReachSpec | None = None,
+        goal_rmp: str | type | nn.Module = "learned",
+        goal_rmp_kwargs: dict | None = None,
+        barrier_kwargs: dict | None = None,
+        damping_kwargs: dict | None = None,
+        joint_limit_kwargs: dict | None = None,
+        sphere_counts: Mapping[str, int] | None = None,
+        self_collision_pairs: Sequence[tuple[str, str]] | None = None,
+        joint_lower_limits: Mapping[str, float] | None = None,
+        **solver_options: Any,
+    ) -> None:
+        if not isinstance(spec, URDFReachSpec):
+            raise TypeError(
+                f"spec must be a URDFReachSpec (URDFReachSpec.from_file(robot_file), or an env's task_spec), got {spec!r}"
+            )
+        robot = spec.robot
+        if goal_rmp_kwargs is None and goal_rmp == "attractor":
+            goal_rmp_kwargs = dict(robot.prior)
+        elif goal_rmp_kwargs is None and goal_rmp == "residual":
+            goal_rmp_kwargs = dict(prior_kwargs=dict(robot.prior))
+        super().__init__(spec, goal_rmp, goal_rmp_kwargs, barrier_kwargs, damping_kwargs, **solver_options)
+        tree = robot_urdf(robot)
+        try:
+            self.kinematics = KinematicTree(tree, robot.actuated_joints, held=dict(robot.held_joints))
+            counts = dict(robot.spheres) if sphere_counts is None else dict(sphere_counts)
+            spheres = link_spheres(tree, counts, margin=robot.sphere_margin)
+            self.kinematics.link_index(robot.end_effector)
+        except (ValueError, KeyError) as error:
+            raise ValueError(f"{robot.source}: {error}") from error
+        for link in robot.floor_free_links:
+            if link not in tree.links:
+                raise ValueError(f"{robot.source}: floor_free_links: {link!r} is not a link of {tree.name!r}")
+        links = [link for link, (centers, _) in spheres.items() for _ in centers]
+        sphere_centers = torch.cat([torch.as_tensor(c) for c, _ in spheres.values()]).double().reshape(-1, 3)
+        # The end effector first, then the sphere centres: one batched placement for all of them.
+        self.points = AttachedPoints(
+            self.kinematics, [robot.end_effector, *links], torch.cat((torch.zeros(1, 3, dtype=torch.float64), sphere_centers))
+        )
+        self.register_buffer(
+            "sphere_radii", torch.cat([torch.as_tensor(r) for _, r in spheres.values()]).double(), persistent=False
+        )
+        # Indices, not a mask: a boolean index has a data-dependent shape, which torch.compile cannot trace.
+        floor_spheres = [index for index, link in enumerate(links) if link not in robot.floor_free_links]
+        self.register_buffer("floor_spheres", torch.tensor(floor_spheres, dtype=torch.long), persistent=False)
+        pairs = robot.self_collision_pairs if self_collision_pairs is None else self_collision_pairs
+        self.register_buffer("self_collision_spheres", sphere_pairs(links, pairs), persistent=False)
+        lower_limits = dict(robot.joint_lower_limits) if joint_lower_limits is None else joint_lower_limits
+        self.register_buffer("lower", raised_limits(self.kinematics, lower_limits), persistent=False)
+        self.register_buffer("upper", lowered_limits(self.kinematics, dict(robot.joint_upper_limits)), persistent=False)
+        self.joint_limit = CollisionBarrier(**(joint_limit_kwargs or {}))
+        max_speed = float(self.kinematics.max_velocity.min())
+        if robot.max_joint_speed is not None:
+            max_speed = min(max_speed, robot.max_joint_speed)
+        self.velocity_cap = VelocityCap(max_speed=max_speed, soft_speed=min(robot.soft_joint_speed, 0.9 * max_speed))
+
+    def build(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, TaskMap, list[LeafRMP]]:
+        c = self.context(observation)
+        dtype = observation.dtype
+        sphere_radii = self.sphere_radii.to(dtype)
+        lower, upper = self.lower.to(dtype), self.upper.to(dtype)
+        floor = self.floor_spheres
+        first, second = self.self_collision_spheres
+        pair_radii = sphere_radii[first] + sphere_radii[second]
+        self_collision = len(pair_radii) > 0  # a leaf of dimension 0 would be refused
+
+        def task_map(q: torch.Tensor) -> list[torch.Tensor]:
+            points = self.points(self.kinematics.anchor_frames(q))  # (B, 1 + S, 3)
+            end_effector, spheres = points[:, 0], points[:, 1:]  # (B, 3), (B, S, 3)
+            gaps = (spheres.unsqueeze(2) - c.centers.unsqueeze(1)).norm(dim=-1) - c.radii.unsqueeze(1)
+            obstacle_distances = gaps - sphere_radii[:, None]  # (B, S, K)
+            floor_heights = spheres[:, floor, 2] - sphere_radii[floor]  # (B, S_floor)
+            limits = torch.cat((q - lower, upper - q), dim=1)  # (B, 2 d)
+            outputs = [end_effector, obstacle_distances.flatten(1), floor_heights, limits, q, q]
+            if self_collision:
+                outputs.append((spheres[:, first] - spheres[:, second]).norm(dim=-1) - pair_radii)  # (B, P)
+            return outputs
+
+        sphere_count = len(sphere_radii)
+        active = c.active.unsqueeze(1).expand(-1, sphere_count, -1).flatten(1)
+        leaves = [
+            bind_goal_rmp(self.goal_rmp, c.goal, c.centers, c.radii, c.active),
+            MaskedRMP(self.barrier, active),
+            self.barrier,
+            self.joint_limit,
+            self.damping,
+            self.velocity_cap,
+        ]
+        if self_collision:
+            leaves.append(self.barrier)
+        return c.q, c.qd, task_map, leaves
+
+
+def sphere_pairs(sphere_links: Sequence[str], link_pairs: Sequence[tuple[str, str]]) -> torch.Tensor:
+    """Indices ``(2, P)`` of every pair of spheres on two links that ``link_pairs`` names."""
+    known = set(sphere_links)
+    for pair in link_pairs:
+        if len(pair) != 2 or not set(pair) <= known:
+            raise ValueError(f"self_collision_pairs must name two links with spheres ({sorted(known)}), got {pair!r}")
+    wanted = {frozenset(pair) for pair in link_pairs}
+    indices = [
+        (i, j)
+        for i, a in enumerate(sphere_links)
+        for j, b in enumerate(sphere_links)
+        if i < j and a != b and frozenset((a, b)) in wanted
+    ]
+    return torch.tensor(indices, dtype=torch.long).reshape(-1, 2).T
+
+
+def raised_limits(kinematics: KinematicTree, lower_limits: Mapping[str, float]) -> torch.Tensor:
+    """The actuated joints' lower limits ``(n,)``, each raised to ``lower_limits[joint]`` where that is higher."""
+    lower = kinematics.lower.clone()
+    for joint, limit in lower_limits.items():
+        if joint not in kinematics.actuated:
+            raise ValueError(f"joint_lower_limits names {joint!r}, not one of the actuated joints {kinematics.actuated}")
+        index = kinematics.actuated.index(joint)
+        upper = float(kinematics.upper[index])
+        if not limit < upper:
+            raise ValueError(f"joint_lower_limits[{joint!r}] = {limit} must be below the upper limit {upper}")
+        lower[index] = max(float(lower[index]), float(limit))
+    return lower
+
+
+def lowered_limits(kinematics: KinematicTree, upper_limits: Mapping[str, float]) -> torch.Tensor:
+    """The actuated joints' upper limits ``(n,)``, each lowered to ``upper_limits[joint]`` where that is lower."""
+    upper = kinematics.upper.clone()
+    for joint, limit in upper_limits.items():
+        if joint not in kinematics.actuated:
+            raise ValueError(f"joint_upper_limits names {joint!r}, not one of the actuated joints {kinematics.actuated}")
+        index = kinematics.actuated.index(joint)
+        lower = float(kinematics.lower[index])
+        if not limit > lower:
+            raise ValueError(f"joint_upper_limits[{joint!r}] = {limit} must be above the lower limit {lower}")
+        upper[index] = min(float(upper[index]), float(limit))
+    return upper
+
+
+register_robot(Robot("urdf_arm", URDFReachSpec, URDFArmGraph, URDF_ARM_GRAPHS))
