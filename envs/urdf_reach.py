@@ -229,8 +229,8 @@ class URDFReachEnv(gym.Env):
         """A random configuration ``start_margin`` inside the joint limits (a continuous joint: in
         [-pi, pi]) with every link but the floor-free ones ``floor_clearance`` above the floor (before
         this, the Panda's start of env seed 10011 had a finger 8 mm into it) and no self-contact."""
-        lower, upper = np.maximum(self.lower, -np.pi), np.minimum(self.upper, np.pi)
-        lower, upper = np.where(self.upper > self.lower, lower, -np.pi), np.where(self.upper > self.lower, upper, np.pi)
+        bounded = self.upper > self.lower  # PyBullet gives a continuous joint lower 0, upper -1
+        lower, upper = np.where(bounded, self.lower, -np.pi), np.where(bounded, self.upper, np.pi)
         margin = self.config.start_margin * (upper - lower)
         for _ in range(10_000):
             q = rng.uniform(lower + margin, upper - margin)

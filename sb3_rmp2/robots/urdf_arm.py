@@ -31,7 +31,7 @@ from sb3_rmp2.robots.reaching import ReachingGraph
 from sb3_rmp2.robots.registry import Robot, register_robot
 from sb3_rmp2.robots.urdf import URDFTree, read_urdf
 
-__all__ = ["URDF_ARM_GRAPHS", "URDFArmGraph", "raised_limits", "robot_urdf", "sphere_pairs"]
+__all__ = ["URDF_ARM_GRAPHS", "URDFArmGraph", "lowered_limits", "raised_limits", "robot_urdf", "sphere_pairs"]
 
 URDF_ARM_GRAPHS: dict[str, dict] = {
     "paper": {},
