@@ -30,7 +30,7 @@ from .point_reach import PointReachEnv
 from .point_reach_core import OUT_OF_DISTRIBUTION, TRAINING, VARIANTS, PointReachConfig
 from .reaching_task import ReachingEnv, ReachingTask
 from .robot_file import RobotDescription, RobotFileError, read_robot_file, shipped_robot_file
-from .robot_registration import EPISODE_EVALUATION_TASKS, register_robot_file
+from .robot_registration import EPISODE_EVALUATION_TASKS, register_robot_file, registered_env_id
 from .spec import (
     DEFAULT_SPEC,
     PLACEHOLDER_RADIUS,
@@ -67,6 +67,7 @@ __all__ = [
     "register_envs",
     "register_reaching_env",
     "register_robot_file",
+    "registered_env_id",
     "shipped_robot_file",
 ]
 

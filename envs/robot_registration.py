@@ -15,7 +15,7 @@ from gymnasium.envs.registration import register, registry
 
 from .robot_file import read_robot_file
 
-__all__ = ["EPISODE_EVALUATION_TASKS", "register_robot_file"]
+__all__ = ["EPISODE_EVALUATION_TASKS", "register_robot_file", "registered_env_id"]
 
 ENTRY_POINT = "sb3_rmp2.envs.urdf_reach:URDFReachEnv"
 
@@ -23,6 +23,21 @@ EPISODE_EVALUATION_TASKS: dict[str, dict[str, tuple[str, dict[str, Any]]]] = {}
 """Envs without a native vec env (the robot files' PyBullet envs), and how a policy trained on one
 is evaluated: label -> (env id, arguments), episode by episode through Gymnasium
 (``sb3_rmp2.evaluation.evaluate_episodes_on``)."""
+
+
+def registered_env_id(env_id: str) -> str:
+    """The registry's id of ``env_id``: Gymnasium's ``"module:id"`` (an env that a user's module
+    registers on import, as ``gym.make`` reads it) imports ``module`` and gives ``id``; an id as it is."""
+    if ":" not in env_id:
+        return env_id
+    import importlib
+
+    module, _, bare = env_id.partition(":")
+    try:
+        importlib.import_module(module)
+    except ModuleNotFoundError as error:
+        raise ValueError(f"env id {env_id!r}: cannot import {module!r}, the module that registers {bare!r} ({error})") from None
+    return bare
 
 
 def register_robot_file(path: str | Path, namespace: str | None = None) -> list[str]:

@@ -37,12 +37,10 @@ def check_seeds(seeds: Iterable[int]) -> None:
 
 
 def reaching_env_ids() -> list[str]:
-    """The registered Gymnasium ids of sb3_rmp2's reaching envs."""
-    import gymnasium as gym
+    """The registered Gymnasium ids of reaching envs: sb3_rmp2's and every robot file's registered so far."""
+    from sb3_rmp2.envs import EPISODE_EVALUATION_TASKS, EVALUATION_TASKS
 
-    import sb3_rmp2.envs  # noqa: F401  (registers them)
-
-    return sorted(env_id for env_id, spec in gym.registry.items() if spec.namespace == "sb3_rmp2")
+    return sorted(set(EVALUATION_TASKS) | set(EPISODE_EVALUATION_TASKS))
 
 
 def check_reaching_env(env_id: str, env_kwargs: dict[str, Any], policy: str, graph: str) -> None:
@@ -53,15 +51,17 @@ def check_reaching_env(env_id: str, env_kwargs: dict[str, Any], policy: str, gra
 
     from sb3_rmp2.robots.registry import UnknownRobotError, robot_for_spec
 
+    from sb3_rmp2.envs import registered_env_id
+
     choices = ", ".join(reaching_env_ids())
-    if env_id not in gym.registry:
+    if registered_env_id(env_id) not in gym.registry:
         raise ValueError(f"--env {env_id} is not a registered Gymnasium id; train.py trains on a reaching env: {choices}")
     try:
         env = gym.make(env_id, **env_kwargs)
     except TypeError as error:  # an argument the env does not take
         raise ValueError(f"--env-kwargs {json.dumps(env_kwargs)} cannot make {env_id}: {error}") from None
     try:
-        # Where RMP2Policy reads it: the observation space (the Panda's env has no task_spec attribute).
+        # Where RMP2Policy reads it: the observation space.
         spec = getattr(env.observation_space, "task_spec", None)
         action_space = env.action_space
     finally:

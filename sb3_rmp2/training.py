@@ -471,8 +471,9 @@ def link_for_rl_zoo(config: TrainConfig, seed: int, directory: Path) -> None:
 def evaluation_tasks(env_id: str) -> dict[str, tuple[str, dict[str, Any]]]:
     """The task distributions a model trained on ``env_id`` is evaluated on: label -> (env id,
     its arguments); none for an env that is no reaching env."""
-    from sb3_rmp2.envs import EPISODE_EVALUATION_TASKS, EVALUATION_TASKS
+    from sb3_rmp2.envs import EPISODE_EVALUATION_TASKS, EVALUATION_TASKS, registered_env_id
 
+    env_id = registered_env_id(env_id)
     tasks = EVALUATION_TASKS.get(env_id)
     return dict(tasks if tasks is not None else EPISODE_EVALUATION_TASKS.get(env_id, {}))
 
@@ -485,10 +486,10 @@ def evaluation_suite(env_id: str, env_kwargs: dict[str, Any] | None = None) -> d
     layout is evaluated on the layout it was trained on; the suite's own arguments win."""
     from functools import partial
 
-    from sb3_rmp2.envs import EVALUATION_TASKS
+    from sb3_rmp2.envs import EVALUATION_TASKS, registered_env_id
     from sb3_rmp2.evaluation import evaluate_episodes_on, evaluate_on
 
-    evaluator = evaluate_on if env_id in EVALUATION_TASKS else evaluate_episodes_on
+    evaluator = evaluate_on if registered_env_id(env_id) in EVALUATION_TASKS else evaluate_episodes_on
     tasks = evaluation_tasks(env_id)
     return {
         label: partial(evaluator, eval_id, label=label, **{**(env_kwargs or {}), **arguments})
@@ -499,8 +500,9 @@ def evaluation_suite(env_id: str, env_kwargs: dict[str, Any] | None = None) -> d
 def plot_extent(env_id: str, env_kwargs: dict[str, Any] | None = None) -> float:
     """Half-width in metres of trajectory plots: the largest view of the evaluation tasks (10 if
     none; 1 for an episode-evaluated simulator env: the Panda's workspace)."""
-    from sb3_rmp2.envs import EPISODE_EVALUATION_TASKS, EVALUATION_TASKS
+    from sb3_rmp2.envs import EPISODE_EVALUATION_TASKS, EVALUATION_TASKS, registered_env_id
 
+    env_id = registered_env_id(env_id)
     if env_id in EPISODE_EVALUATION_TASKS:
         return 1.0
     from sb3_rmp2.vec_env import reaching_task_of

@@ -30,7 +30,9 @@ __all__ = ["PlanarArmVecEnv", "PointReachVecEnv", "ReachingVecEnv", "reaching_en
 
 def reaching_env_class(env_id: str) -> type[ReachingEnv] | None:
     """The :class:`ReachingEnv` subclass registered as ``env_id``, or None for any other env."""
-    return _reaching_env_class(gym.spec(env_id))
+    from sb3_rmp2.envs import registered_env_id
+
+    return _reaching_env_class(gym.spec(registered_env_id(env_id)))
 
 
 def _reaching_env_class(spec: gym.envs.registration.EnvSpec) -> type[ReachingEnv] | None:
