@@ -36,7 +36,9 @@ def registered_env_id(env_id: str) -> str:
     try:
         importlib.import_module(module)
     except ModuleNotFoundError as error:
-        raise ValueError(f"env id {env_id!r}: cannot import {module!r}, the module that registers {bare!r} ({error})") from None
+        raise ValueError(
+            f"env id {env_id!r}: cannot import {module!r}, the module that registers {bare!r} ({error})"
+        ) from None
     return bare
 
 

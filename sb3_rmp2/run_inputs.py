@@ -49,9 +49,8 @@ def check_reaching_env(env_id: str, env_kwargs: dict[str, Any], policy: str, gra
     unevaluated, as docs/training.md says). Makes the env once (and closes it)."""
     import gymnasium as gym
 
-    from sb3_rmp2.robots.registry import UnknownRobotError, robot_for_spec
-
     from sb3_rmp2.envs import registered_env_id
+    from sb3_rmp2.robots.registry import UnknownRobotError, robot_for_spec
 
     choices = ", ".join(reaching_env_ids())
     if registered_env_id(env_id) not in gym.registry:

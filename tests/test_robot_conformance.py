@@ -1,11 +1,14 @@
 """The conformance suite: every reaching env registered with ``register_reaching_env`` and its
-robot (``register_robot``) pass the same checks. A new robot gets all of them by registering.
+robot (``register_robot``), and every shipped robot file's arm (``register_robot_file``: the Panda,
+the iiwa), pass the same checks. A new robot gets all of them by registering.
 
 - both env checkers (Gymnasium's, rendering included, and SB3's);
-- the native vec env equals a DummyVecEnv of single envs step by step;
-- every solver backend equals Direct on the robot's graph (float64 and float32 observations);
+- the native vec env equals a DummyVecEnv of single envs step by step (the envs that have one);
+- every solver backend equals Direct on the robot's graph (float64 and float32 observations; on the
+  URDF arms in the ``slow`` set, forward against reverse in CI);
 - save and load give identical deterministic actions;
-- deterministic policies with random learned weights never collide on any evaluation task.
+- deterministic policies with random learned weights never collide on any evaluation task (the
+  robot files' arms here on a few episodes; 1,000 each in ``python -m sb3_rmp2.bench.panda_safety``).
 """
 
 from __future__ import annotations
@@ -21,13 +24,16 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from sb3_rmp2.envs import EVALUATION_TASKS
+from sb3_rmp2.envs import EPISODE_EVALUATION_TASKS, EVALUATION_TASKS
 from sb3_rmp2.rmp.solver import BACKENDS
 from sb3_rmp2.robots import robot_for_spec
 from sb3_rmp2.vec_env import ReachingVecEnv
 from tests.vec_env_checks import assert_steps_equal
 
-ENV_IDS = sorted(EVALUATION_TASKS)
+NATIVE_ENV_IDS = sorted(EVALUATION_TASKS)
+URDF_ENV_IDS = ["sb3_rmp2/IiwaReach-v0", "sb3_rmp2/PandaReach-v0"]
+"""The shipped robot files' training envs (their OOD twins differ in task arguments only)."""
+ENV_IDS = NATIVE_ENV_IDS + URDF_ENV_IDS
 EVALUATION = sorted(
     {
         (eval_id, tuple(sorted(arguments.items())))
@@ -50,6 +56,7 @@ def learned_graphs(env_id: str) -> list[str]:
 
 def test_every_shipped_env_is_in_the_suite():
     assert {"sb3_rmp2/PointReach-v0", "sb3_rmp2/PointReachOOD-v0", "sb3_rmp2/PlanarArmReach-v0"} <= set(ENV_IDS)
+    assert set(URDF_ENV_IDS) <= set(EPISODE_EVALUATION_TASKS)
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
@@ -60,7 +67,7 @@ def test_env_checkers(env_id):
         sb3_check_env(gym.make(env_id).unwrapped, warn=True)
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", NATIVE_ENV_IDS)
 def test_the_vec_env_equals_single_envs_step_by_step(env_id):
     n, horizon, steps = 3, 7, 20
     dummy = DummyVecEnv([lambda: gym.make(env_id, max_episode_steps=horizon) for _ in range(n)])
@@ -71,6 +78,14 @@ def test_the_vec_env_equals_single_envs_step_by_step(env_id):
 
 
 def observations(env_id: str, n: int = 16) -> torch.Tensor:
+    if env_id not in EVALUATION_TASKS:  # a simulator env: n / 2 resets and a random step from each
+        env, rows = gym.make(env_id), []
+        for seed in range(n // 2):
+            first, _ = env.reset(seed=seed)
+            later, *_ = env.step(np.random.default_rng(seed).uniform(-1, 1, size=env.action_space.shape))
+            rows += [first, later]
+        env.close()
+        return torch.as_tensor(np.stack(rows))
     env = ReachingVecEnv.from_id(env_id, n)
     env.seed(0)
     first = env.reset()
@@ -78,19 +93,28 @@ def observations(env_id: str, n: int = 16) -> torch.Tensor:
     return torch.as_tensor(np.concatenate([first, later]))
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
-@pytest.mark.parametrize("backend", sorted(set(BACKENDS) - {"direct"}))
-def test_every_backend_equals_direct_on_the_robots_graph(env_id, backend):
+# Direct on a URDF arm's graph takes ~9 s a call (one backward pass per leaf coordinate: ~150 on
+# the iiwa, whatever the batch), ~40 s a case: those cases are slow, out of CI, which checks the
+# fast backends against each other on the arms instead.
+BACKEND_CASES = [
+    pytest.param(env_id, backend, "direct", marks=[pytest.mark.slow] if env_id in URDF_ENV_IDS else [])
+    for env_id in ENV_IDS
+    for backend in sorted(set(BACKENDS) - {"direct"})
+] + [(env_id, "forward", "reverse") for env_id in URDF_ENV_IDS]
+
+
+@pytest.mark.parametrize(("env_id", "backend", "reference"), BACKEND_CASES)
+def test_every_backend_equals_direct_on_the_robots_graph(env_id, backend, reference):
     robot = robot_of(env_id)
     spec = gym.make(env_id).unwrapped.task_spec
     observation = observations(env_id)
     for graph in learned_graphs(env_id):
         actions = {}
-        for name in ("direct", backend):
+        for name in (reference, backend):
             torch.manual_seed(0)  # the same learned weights in both
             solver = robot.make_graph(spec, graph, backend=name, max_action=None)
             actions[name] = [solver(observation.to(dtype)) for dtype in (torch.float64, torch.float32)]
-        for expected, actual in zip(actions["direct"], actions[backend], strict=True):
+        for expected, actual in zip(actions[reference], actions[backend], strict=True):
             assert torch.isfinite(actual).all()
             torch.testing.assert_close(actual, expected, rtol=1e-5, atol=1e-7)
 
@@ -131,6 +155,23 @@ def test_random_learned_weights_never_collide(eval_id, arguments, graph, initial
     collided, finished = count_collisions(model, eval_id, dict(arguments), seed=1000 + initialisation)
     assert finished == EPISODES
     assert collided == 0, f"{collided} of {EPISODES} episodes collided"
+
+
+URDF_SAFETY_CASES = [
+    (env_id, label, graph) for env_id in URDF_ENV_IDS for label in EPISODE_EVALUATION_TASKS[env_id] for graph in ("paper",)
+]
+
+
+@pytest.mark.parametrize(("env_id", "label", "graph"), URDF_SAFETY_CASES)
+def test_random_learned_weights_never_collide_on_the_robot_files_arms(env_id, label, graph):
+    from sb3_rmp2.evaluation import evaluate_episodes_on
+
+    eval_id, arguments = EPISODE_EVALUATION_TASKS[env_id][label]
+    torch.manual_seed(0)
+    model = PPO("RMP2Policy", env_id, seed=0, policy_kwargs=dict(graph=graph))
+    model.policy.set_training_mode(False)
+    result = evaluate_episodes_on(eval_id, model.policy, episodes=4, seed=2000, chunk=4, **arguments)
+    assert result.collision_rate == 0 and result.joint_limit_violation_rate == 0
 
 
 @pytest.mark.parametrize(("eval_id", "arguments"), EVALUATION)
