@@ -25,3 +25,7 @@ sb3_rmp2/PandaReach-v0:
   <<: *default
 sb3_rmp2/PandaReachOOD-v0:
   <<: *default
+sb3_rmp2/IiwaReach-v0:
+  <<: *default
+sb3_rmp2/IiwaReachOOD-v0:
+  <<: *default
