@@ -158,3 +158,13 @@ def test_the_memory_benchmark_prints_the_rss_after_each_run(capsys):
     assert len(sizes) == 2 and min(sizes) > 10
     printed = capsys.readouterr().out
     assert "| 2 |" in printed and "growth over run 1" in printed
+
+
+def test_fk_libraries_benchmark_prints_our_error_against_pybullet(capsys):
+    pytest.importorskip("pybullet")
+    from sb3_rmp2.bench import fk_libraries
+
+    errors = fk_libraries.main(["--robot", "iiwa", "--repeats", "1", "--libraries", "ours"])
+    output = capsys.readouterr().out
+    assert errors["KinematicTree (ours)"] < 1e-6 and "| KinematicTree (ours) |" in output and "pytorch_kinematics |" not in output
+    assert "torch.compile(fullgraph=True): yes" in output
