@@ -8,7 +8,8 @@ extra and ``pip install pytorch_kinematics``; ``--libraries ours`` without it) p
 - the time of one forward-kinematics call of every link frame at batch sizes 1, 16 and 256, and
   of the call plus a backward pass (what the reverse backend does), eager, one torch thread,
   both measured in one loop, alternating;
-- whether forward-mode AD (``torch.func.jvp``) and ``torch.compile`` (``fullgraph=True``) go through.
+- whether forward-mode AD (``torch.func.jvp``), second derivatives (a double backward) and
+  ``torch.compile`` (``fullgraph=True``) go through.
 
 This is the measurement behind issue 31's choice to keep the hand-written ``KinematicTree``.
 """
@@ -70,11 +71,14 @@ def theirs(robot) -> tuple[Callable[[torch.Tensor], torch.Tensor], list[str]]:
     columns = [robot.actuated_joints.index(name) if name in robot.actuated_joints else -1 for name in names]
     constants = torch.tensor([held.get(name, 0.0) for name in names], dtype=torch.float64)
     links = chain.get_link_names()
+    rows = torch.tensor([chain.frame_to_idx[link] for link in links])
 
     def frames(q: torch.Tensor) -> torch.Tensor:
         full = torch.stack([q[:, c] if c >= 0 else constants[k].to(q).expand(q.shape[0]) for k, c in enumerate(columns)], 1)
-        transforms = chain.forward_kinematics(full)
-        return torch.stack([transforms[link].get_matrix()[:, :3] for link in links], dim=1)
+        # The tensor entry point (no Transform3d per frame), with autograd's backward: its default
+        # analytical backward has no second derivatives, which RMP²'s curvature terms need.
+        transforms = chain.forward_kinematics_tensor(full, analytical_grad=False)  # (frames, B, 4, 4)
+        return transforms[rows, :, :3].transpose(0, 1)
 
     return frames, links
 
@@ -100,6 +104,14 @@ def seconds_per_call(call: Callable[[], object], repeats: int) -> float:
     for _ in range(repeats):
         call()
     return (time.perf_counter() - start) / repeats
+
+
+def second_derivative(frames: Callable, q: torch.Tensor) -> torch.Tensor:
+    """d/dq of (d/dq sum of the frames) . 1: the double backward of the reverse backend's curvature."""
+    leaf = q.clone().requires_grad_()
+    (first,) = torch.autograd.grad(frames(leaf).sum(), leaf, create_graph=True)
+    (second,) = torch.autograd.grad(first.sum(), leaf)
+    return second
 
 
 def goes_through(test: Callable[[], object]) -> str:
@@ -144,8 +156,12 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     q_one = torch.as_tensor(q[:4])
     for name, (frames, _) in libraries.items():
         jvp = goes_through(lambda f=frames: torch.func.jvp(f, (q_one,), (torch.ones_like(q_one),)))
+        second = goes_through(lambda f=frames: second_derivative(f, q_one))
         compiled = goes_through(lambda f=frames: torch.compile(f, fullgraph=True)(q_one))
-        print(f"{name}: forward-mode AD (torch.func.jvp): {jvp}; torch.compile(fullgraph=True): {compiled}")
+        print(
+            f"{name}: forward-mode AD (torch.func.jvp): {jvp}; second derivatives: {second};"
+            f" torch.compile(fullgraph=True): {compiled}"
+        )
     return errors
 
 
