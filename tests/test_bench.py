@@ -166,5 +166,6 @@ def test_fk_libraries_benchmark_prints_our_error_against_pybullet(capsys):
 
     errors = fk_libraries.main(["--robot", "iiwa", "--repeats", "1", "--libraries", "ours"])
     output = capsys.readouterr().out
-    assert errors["KinematicTree (ours)"] < 1e-6 and "| KinematicTree (ours) |" in output and "pytorch_kinematics |" not in output
+    assert errors["KinematicTree (ours)"] < 1e-6 and "| KinematicTree (ours) |" in output
+    assert "pytorch_kinematics |" not in output
     assert "torch.compile(fullgraph=True): yes" in output

@@ -133,7 +133,10 @@ def test_the_vec_env_benchmark_runs(capsys):
 def test_self_collisions_are_collisions_between_links_no_joint_connects():
     env = gym.make(ENV_ID).unwrapped
     env.reset(seed=0)
-    links = {env._p.getJointInfo(env.robot, j)[12].decode(): j for j in range(env._p.getNumJoints(env.robot))}
+    # The env's own client: another env open in this process may be PyBullet's default client.
+    p, body, client = env._p, env.robot, env.client
+    joints = range(p.getNumJoints(body, physicsClientId=client))
+    links = {p.getJointInfo(body, j, physicsClientId=client)[12].decode(): j for j in joints}
     hand, link5, link6, link7 = (links[name] for name in ("panda_hand", "panda_link5", "panda_link6", "panda_link7"))
     assert (link5, hand) in env.self_collision_pairs
     assert (link5, link6) not in env.self_collision_pairs and (link6, link7) not in env.self_collision_pairs

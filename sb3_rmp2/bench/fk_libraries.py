@@ -146,9 +146,9 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         times = {name: [0.0, 0.0] for name in libraries}
         for _ in range(3):  # alternate the libraries: the machine's noise falls on both
             for name, (frames, _) in libraries.items():
-                times[name][0] += seconds_per_call(lambda f=frames: f(q_batch), args.repeats) / 3
+                times[name][0] += seconds_per_call(lambda f=frames, q=q_batch: f(q), args.repeats) / 3
                 leaf = q_batch.clone().requires_grad_()
-                times[name][1] += seconds_per_call(lambda f=frames: f(leaf).sum().backward(), args.repeats) / 3
+                times[name][1] += seconds_per_call(lambda f=frames, q=leaf: f(q).sum().backward(), args.repeats) / 3
         for name in libraries:
             fk, backward = times[name]
             print(f"| {name} | {errors[name]:.1e} | {batch} | {1e6 * fk:.0f} | {1e6 * backward:.0f} |")
