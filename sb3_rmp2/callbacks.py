@@ -3,52 +3,19 @@ evaluation history RL Zoo's plots read (``evaluations.npz``)."""
 
 from __future__ import annotations
 
-import json
-import os
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
+
+from sb3_rmp2.atomic_files import atomic_save, atomic_savez, atomic_write_bytes, atomic_write_json
 
 __all__ = [
     "AtomicCheckpointCallback",
     "CollisionStatsCallback",
     "EvaluationHistoryCallback",
-    "atomic_save",
-    "atomic_savez",
-    "atomic_write_bytes",
-    "atomic_write_json",
     "monitor_rows",
 ]
-
-
-def atomic_save(model, path: Path) -> None:
-    """``model.save(path)`` through a temporary file and ``os.replace``: a crash leaves the old file intact."""
-    path = Path(path)
-    temporary = path.with_name(path.name + ".tmp")
-    model.save(temporary)
-    os.replace(temporary, path)
-
-
-def atomic_write_bytes(data: bytes, path: Path) -> None:
-    """Write ``data`` to ``path`` through a temporary file and ``os.replace``."""
-    path = Path(path)
-    temporary = path.with_name(path.name + ".tmp")
-    temporary.write_bytes(data)
-    os.replace(temporary, path)
-
-
-def atomic_write_json(data: dict[str, Any], path: Path) -> None:
-    atomic_write_bytes(json.dumps(data, indent=2, default=str).encode(), path)
-
-
-def atomic_savez(path: Path, **arrays: np.ndarray) -> None:
-    """``np.savez(path, **arrays)`` through a temporary file and ``os.replace``."""
-    path = Path(path)
-    temporary = path.with_name(path.name + ".tmp.npz")
-    np.savez(temporary, **arrays)
-    os.replace(temporary, path)
 
 
 def monitor_rows(directory: Path) -> dict[str, int]:

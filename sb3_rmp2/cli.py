@@ -57,7 +57,7 @@ def evaluate_command(
     ``lookahead`` of every :class:`CollisionBarrier` of an RMP² model's graph: the hand-specified
     part of the policy changes without retraining. ``video_episodes``: also write that many
     episodes of each distribution as ``video_<label>.gif`` beside the model."""
-    from sb3_rmp2.callbacks import atomic_write_json
+    from sb3_rmp2.atomic_files import atomic_write_json
 
     if video_episodes < 0:
         raise ValueError(f"--video must be >= 0 episodes, got {video_episodes}")

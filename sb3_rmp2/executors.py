@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from sb3_rmp2.callbacks import atomic_write_bytes
+from sb3_rmp2.atomic_files import atomic_write_bytes
 from sb3_rmp2.training import MissingExtraError, TrainConfig
 
 __all__ = ["EXECUTORS", "RunOutcome", "RunTask", "RunsFailedError", "check_ray_installed", "run_tasks", "train_task"]

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_rmp2.callbacks import atomic_savez, atomic_write_bytes
+from sb3_rmp2.atomic_files import atomic_savez, atomic_write_bytes
 
 __all__ = [
     "RunDirectoryError",

@@ -515,7 +515,7 @@ def plot_extent(env_id: str, env_kwargs: dict[str, Any] | None = None) -> float:
 
 
 def evaluate_and_plot(model, config: TrainConfig, directory: Path, seed: int) -> dict[str, Any]:
-    from sb3_rmp2.callbacks import atomic_write_json
+    from sb3_rmp2.atomic_files import atomic_write_json
     from sb3_rmp2.plots import plot_run_learning_curves, plot_trajectories
 
     results = {}

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from sb3_rmp2 import NPG, cli, training
-from sb3_rmp2.callbacks import atomic_save
+from sb3_rmp2.atomic_files import atomic_save
 from sb3_rmp2.plots import read_progress
 
 ARM_ID = "sb3_rmp2/PlanarArmReach-v0"

@@ -21,6 +21,7 @@ It prints the table and the ``self_collision_pairs`` line; ``--write`` puts that
 from __future__ import annotations
 
 import argparse
+import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -135,8 +136,12 @@ def write_pairs(path: Path, pairs: list[tuple[str, str]]) -> None:
         text = text.rstrip("\n") + "\n\n[collision]\n" + line + "\n"
     temporary = path.with_name(path.name + ".tmp")
     temporary.write_text(text)
-    temporary.replace(path)
-    read_robot_file(path, check_urdf=False)  # still a valid robot file
+    try:
+        read_robot_file(temporary, check_urdf=False)  # still a valid robot file, or the old one stays
+    except BaseException:
+        temporary.unlink()
+        raise
+    os.replace(temporary, path)
 
 
 def main(argv: list[str] | None = None) -> list[tuple[str, str]]:
