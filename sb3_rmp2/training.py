@@ -95,10 +95,11 @@ class TrainConfig:
     graph: str = field(
         default="residual",
         metadata={
-            "help": "RMP2Policy's graph (point reach, arm): residual (a learned residual on a tuned attractor), "
-            "paper (the paper's learned goal RMP from scratch), learned (point reach: the paper's class "
-            "re-parameterised to learn, docs/learning.md), attractor (the tuned attractor, no learning)",
-            "choices": ("residual", "paper", "learned", "attractor"),
+            "help": "RMP2Policy's graph, one of the env's robot's named graphs (checked against the env's robot "
+            "before anything is written; a robot registered from your package may name its own). Shipped: "
+            "residual (a learned residual on a tuned attractor), paper (the paper's learned goal RMP from scratch), "
+            "learned (point reach only: the paper's class re-parameterised to learn, docs/learning.md), "
+            "attractor (the tuned attractor, no learning)",
         },
     )
     graph_kwargs: dict[str, Any] = field(
