@@ -56,10 +56,11 @@ def test_train_help_shows_choices_and_exactly_one_default_per_option(capsys):
         "{auto,reverse,forward,direct}",
         "{paper,paper-learned,paper-grid}",
         "{observation,relative}",
-        "{residual,paper,learned,attractor}",
     ):
         assert choices in text
     entries = option_helps(text)
+    # --graph names the shipped graphs in its help; the env's robot decides (tests/test_run_inputs.py).
+    assert all(name in entries["--graph"] for name in ("residual", "paper", "learned", "attractor"))
     assert len(entries) > 20
     for option, help_line in entries.items():
         if option in ("-h",):
