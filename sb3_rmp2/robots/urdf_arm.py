@@ -179,30 +179,30 @@ def sphere_pairs(sphere_links: Sequence[str], link_pairs: Sequence[tuple[str, st
 
 def raised_limits(kinematics: KinematicTree, lower_limits: Mapping[str, float]) -> torch.Tensor:
     """The actuated joints' lower limits ``(n,)``, each raised to ``lower_limits[joint]`` where that is higher."""
-    lower = kinematics.lower.clone()
-    for joint, limit in lower_limits.items():
-        if joint not in kinematics.actuated:
-            raise ValueError(f"joint_lower_limits names {joint!r}, not one of the actuated joints {kinematics.actuated}")
-        index = kinematics.actuated.index(joint)
-        upper = float(kinematics.upper[index])
-        if not limit < upper:
-            raise ValueError(f"joint_lower_limits[{joint!r}] = {limit} must be below the upper limit {upper}")
-        lower[index] = max(float(lower[index]), float(limit))
-    return lower
+    return _narrowed_limits(kinematics, lower_limits, raise_lower=True)
 
 
 def lowered_limits(kinematics: KinematicTree, upper_limits: Mapping[str, float]) -> torch.Tensor:
     """The actuated joints' upper limits ``(n,)``, each lowered to ``upper_limits[joint]`` where that is lower."""
-    upper = kinematics.upper.clone()
-    for joint, limit in upper_limits.items():
+    return _narrowed_limits(kinematics, upper_limits, raise_lower=False)
+
+
+def _narrowed_limits(kinematics: KinematicTree, limits: Mapping[str, float], *, raise_lower: bool) -> torch.Tensor:
+    """One side of the joint range ``(n,)``, narrowed (never widened) to ``limits``; each limit must
+    stay inside the other side's URDF limit."""
+    side, other = ("lower", "upper") if raise_lower else ("upper", "lower")
+    narrowed = getattr(kinematics, side).clone()
+    for joint, limit in limits.items():
         if joint not in kinematics.actuated:
-            raise ValueError(f"joint_upper_limits names {joint!r}, not one of the actuated joints {kinematics.actuated}")
+            raise ValueError(f"joint_{side}_limits names {joint!r}, not one of the actuated joints {kinematics.actuated}")
         index = kinematics.actuated.index(joint)
-        lower = float(kinematics.lower[index])
-        if not limit > lower:
-            raise ValueError(f"joint_upper_limits[{joint!r}] = {limit} must be above the lower limit {lower}")
-        upper[index] = min(float(upper[index]), float(limit))
-    return upper
+        bound = float(getattr(kinematics, other)[index])
+        if not (limit < bound if raise_lower else limit > bound):
+            relation = "below" if raise_lower else "above"
+            raise ValueError(f"joint_{side}_limits[{joint!r}] = {limit} must be {relation} the {other} limit {bound}")
+        pick = max if raise_lower else min
+        narrowed[index] = pick(float(narrowed[index]), float(limit))
+    return narrowed
 
 
 register_robot(Robot("urdf_arm", URDFReachSpec, URDFArmGraph, URDF_ARM_GRAPHS))
