@@ -2,7 +2,8 @@
 
 This folder sits at the top of the repository and is installed as ``sb3_rmp2.envs`` (so a
 user's own ``envs`` package never shadows it); its modules import each other relatively.
-Importing it registers the ids below (idempotently):
+The ids below are registered with Gymnasium (idempotently) once Gymnasium is imported
+(:mod:`sb3_rmp2.envs.registration`; ``import sb3_rmp2`` arranges it in either import order):
 
 | id                           | variant | horizon |
 |------------------------------|---------|---------|
@@ -16,115 +17,68 @@ Importing it registers the ids below (idempotently):
 
 The URDF arms' are robot files (``robots/<name>.toml``) registered by :func:`register_robot_file`
 and made by one generic PyBullet env (the ``[panda]`` extra), imported only when one is made.
+
+The package is lazy (PEP 562): a name is imported from its module when first used, so the specs
+(``sb3_rmp2.envs.spec``, ``sb3_rmp2.envs.robot_file``: standard library only) cost no numpy or
+Gymnasium, and the robots layer, which reads them, loads no Gymnasium. Any other name
+registers the ids first.
 """
 
 from __future__ import annotations
 
+import importlib
 from typing import Any
 
-from gymnasium.envs.registration import register, registry
+if __name__ != "sb3_rmp2.envs":
+    # From the repository's root, ``import envs`` would give a second copy of every env class
+    # (a spec of one copy is not an instance of the other's), beside the one the ids make.
+    raise ImportError(f"import sb3_rmp2.envs, not {__name__!r}: this folder is installed as sb3_rmp2.envs")
 
-from .planar_arm import PlanarArmEnv
-from .planar_arm_core import PlanarArmConfig
-from .point_reach import PointReachEnv
-from .point_reach_core import OUT_OF_DISTRIBUTION, TRAINING, VARIANTS, PointReachConfig
-from .reaching_task import ReachingEnv, ReachingTask
-from .robot_file import RobotDescription, RobotFileError, read_robot_file, shipped_robot_file
-from .robot_registration import EPISODE_EVALUATION_TASKS, register_robot_file, registered_env_id
-from .spec import (
-    DEFAULT_SPEC,
-    PLACEHOLDER_RADIUS,
-    PlanarArmSpec,
-    PointReachSpec,
-    ReachingObservationBox,
-    ReachingSpec,
-    URDFReachSpec,
-)
-
-__all__ = [
-    "DEFAULT_SPEC",
-    "ENV_IDS",
-    "EPISODE_EVALUATION_TASKS",
-    "EVALUATION_TASKS",
-    "OUT_OF_DISTRIBUTION",
-    "PLACEHOLDER_RADIUS",
-    "TRAINING",
-    "VARIANTS",
-    "PlanarArmConfig",
-    "PlanarArmEnv",
-    "PlanarArmSpec",
-    "PointReachConfig",
-    "PointReachEnv",
-    "PointReachSpec",
-    "ReachingEnv",
-    "ReachingObservationBox",
-    "ReachingSpec",
-    "ReachingTask",
-    "RobotDescription",
-    "RobotFileError",
-    "URDFReachSpec",
-    "read_robot_file",
-    "register_envs",
-    "register_reaching_env",
-    "register_robot_file",
-    "registered_env_id",
-    "shipped_robot_file",
-]
-
-ENV_IDS = {"sb3_rmp2/PointReach-v0": "train", "sb3_rmp2/PointReachOOD-v0": "ood"}
-
-EVALUATION_TASKS: dict[str, dict[str, tuple[str, dict[str, Any]]]] = {}
-"""Every reaching env registered through :func:`register_reaching_env`, and how a policy trained
-on it is evaluated: label -> (env id, arguments on top of the training env's)."""
-
-
-def register_reaching_env(
-    env_id: str,
-    entry_point: str,
-    max_episode_steps: int,
-    kwargs: dict[str, Any] | None = None,
-    evaluation: dict[str, tuple[str, dict[str, Any]]] | None = None,
-) -> None:
-    """Register a reaching env (a :class:`ReachingEnv` subclass) with Gymnasium and with sb3_rmp2:
-    train.py and the evaluation find its evaluation tasks here, and the robot conformance suite
-    (tests/test_robot_conformance.py) tests every env registered here. Idempotent.
-
-    :param evaluation: label -> (env id, arguments); default: the env itself, labelled ``"eval"``.
-    """
-    if env_id not in registry:
-        register(id=env_id, entry_point=entry_point, kwargs=kwargs or {}, max_episode_steps=max_episode_steps)
-    EVALUATION_TASKS[env_id] = dict(evaluation) if evaluation is not None else {"eval": (env_id, {})}
-
-
-_POINT_REACH_EVALUATION = {  # in and out of distribution, every sub-frame checked for collisions
-    "train": ("sb3_rmp2/PointReach-v0", {"collision_check": "full"}),
-    "ood": ("sb3_rmp2/PointReachOOD-v0", {"collision_check": "full"}),
+_LAZY = {
+    "DEFAULT_SPEC": "spec",
+    "PLACEHOLDER_RADIUS": "spec",
+    "PlanarArmSpec": "spec",
+    "PointReachSpec": "spec",
+    "ReachingSpec": "spec",
+    "URDFReachSpec": "spec",
+    "RobotDescription": "robot_file",
+    "RobotFileError": "robot_file",
+    "read_robot_file": "robot_file",
+    "shipped_robot_file": "robot_file",
+    "OUT_OF_DISTRIBUTION": "point_reach_core",
+    "TRAINING": "point_reach_core",
+    "VARIANTS": "point_reach_core",
+    "PointReachConfig": "point_reach_core",
+    "PlanarArmConfig": "planar_arm_core",
+    "PlanarArmEnv": "planar_arm",
+    "PointReachEnv": "point_reach",
+    "ReachingEnv": "reaching_task",
+    "ReachingTask": "reaching_task",
+    "ReachingObservationBox": "observation_box",
+    "ENV_IDS": "registration",
+    "EVALUATION_TASKS": "registration",
+    "SHIPPED_ROBOT_FILES": "registration",
+    "register_envs": "registration",
+    "register_reaching_env": "registration",
+    "EPISODE_EVALUATION_TASKS": "robot_registration",
+    "register_robot_file": "robot_registration",
+    "registered_env_id": "robot_registration",
 }
+_NO_GYMNASIUM = {"spec", "robot_file", "point_reach_core", "planar_arm_core"}
+
+__all__ = sorted(_LAZY)
 
 
-def register_envs() -> None:
-    """Register the ids above (idempotently)."""
-    for env_id, variant in ENV_IDS.items():
-        register_reaching_env(
-            env_id,
-            "sb3_rmp2.envs.point_reach:PointReachEnv",
-            VARIANTS[variant].horizon,
-            kwargs={"variant": variant},
-            evaluation=_POINT_REACH_EVALUATION,
-        )
-    register_reaching_env(
-        "sb3_rmp2/PlanarArmReach-v0",
-        "sb3_rmp2.envs.planar_arm:PlanarArmEnv",
-        PlanarArmConfig().horizon,
-        evaluation={"arm": ("sb3_rmp2/PlanarArmReach-v0", {})},
-    )
-    # The URDF arms are robot files read by one generic PyBullet env (imported when one is made).
-    for robot in SHIPPED_ROBOT_FILES:
-        register_robot_file(shipped_robot_file(robot), namespace="sb3_rmp2")
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'sb3_rmp2.envs' has no attribute {name!r}")
+    if module not in _NO_GYMNASIUM:
+        importlib.import_module(".registration", __name__)  # the registries are filled before use
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
 
 
-SHIPPED_ROBOT_FILES = ("panda", "iiwa")
-"""The robot files this package ships and registers under ``sb3_rmp2/`` (``envs/robots/<name>.toml``)."""
-
-
-register_envs()
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_LAZY})

@@ -19,7 +19,8 @@ from .planar_arm_core import (
 )
 from .reaching_task import ReachingEnv, ReachingTask
 from .rendering import render_arm
-from .spec import PlanarArmSpec, ReachingObservationBox
+from .observation_box import ReachingObservationBox
+from .spec import PlanarArmSpec
 from .task_batch import Transition
 
 __all__ = [

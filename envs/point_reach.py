@@ -18,7 +18,7 @@ from .point_reach_core import (
 )
 from .reaching_task import ReachingEnv, ReachingTask
 from .rendering import render_scene
-from .spec import ReachingObservationBox
+from .observation_box import ReachingObservationBox
 from .task_batch import Transition
 
 __all__ = ["PointReachEnv", "PointReachTask", "observation_space"]

@@ -18,7 +18,8 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
-from .spec import ReachingObservationBox, ReachingSpec
+from .observation_box import ReachingObservationBox
+from .spec import ReachingSpec
 from .task_batch import TaskRows, Transition, check_actions, refuse_horizon
 
 __all__ = ["ReachingEnv", "ReachingTask"]

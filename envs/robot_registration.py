@@ -11,8 +11,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from gymnasium.envs.registration import register, registry
-
 from .robot_file import read_robot_file
 
 __all__ = ["EPISODE_EVALUATION_TASKS", "register_robot_file", "registered_env_id"]
@@ -52,6 +50,10 @@ def register_robot_file(path: str | Path, namespace: str | None = None) -> list[
     :raises FileNotFoundError, RobotFileError: the file is missing or wrong (naming the key).
     :raises ValueError: an id is registered already with other arguments.
     """
+    # Imported here, not at the top: this module is imported while Gymnasium's own import runs
+    # sb3_rmp2's registration hook (sb3_rmp2.envs.registration), and must not import it back.
+    from gymnasium.envs.registration import register, registry
+
     path = Path(path).resolve()
     robot = read_robot_file(path, check_urdf=False)
     namespace = robot.name if namespace is None else namespace

@@ -16,16 +16,16 @@ torch tensors alike. Actions are normalised to ``[-1, 1]^d`` (what SB3 and Gymna
 recommend); the commanded acceleration is ``action_scale * action``.
 
 Each env publishes its spec as ``env.task_spec`` and on its observation space
-(:class:`ReachingObservationBox`), which is how :class:`sb3_rmp2.RMP2Policy` finds the robot's
-graph from the spaces SB3 hands it.
+(:class:`sb3_rmp2.envs.observation_box.ReachingObservationBox`), which is how
+:class:`sb3_rmp2.RMP2Policy` finds the robot's graph from the spaces SB3 hands it.
+
+This module imports the standard library only (no numpy, torch or Gymnasium): the envs and the
+robots layer both read it, and the robots layer loads no Gymnasium.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-
-import numpy as np
-from gymnasium import spaces
 
 from .robot_file import RobotDescription, read_robot_file, shipped_robot_file
 
@@ -34,7 +34,6 @@ __all__ = [
     "PLACEHOLDER_RADIUS",
     "PlanarArmSpec",
     "PointReachSpec",
-    "ReachingObservationBox",
     "ReachingSpec",
     "URDFReachSpec",
 ]
@@ -162,23 +161,10 @@ class URDFReachSpec(ReachingSpec):
         return self.robot.action_scale
 
 
-class ReachingObservationBox(spaces.Box):
-    """A ``Box`` that carries its env's :class:`ReachingSpec` as ``task_spec``.
+def __getattr__(name: str):
+    # Models saved by 0.2.0 pickled their observation space as sb3_rmp2.envs.spec.ReachingObservationBox.
+    if name == "ReachingObservationBox":
+        from .observation_box import ReachingObservationBox
 
-    SB3 builds a policy from the spaces alone; the spec on the observation space lets
-    :class:`sb3_rmp2.RMP2Policy` pick the robot's graph with no ``policy_kwargs``. It survives
-    what keeps the space (``TimeLimit``, ``Monitor``, ``DummyVecEnv``, pickling in a saved
-    model); a wrapper that replaces the space drops it, and the policy then says so. Equality
-    is ``Box``'s (shape, dtype, bounds).
-    """
-
-    def __init__(self, low, high, task_spec: ReachingSpec, dtype=np.float32, seed=None) -> None:
-        if not isinstance(task_spec, ReachingSpec):
-            raise TypeError(f"task_spec must be a ReachingSpec, got {task_spec!r}")
-        super().__init__(low, high, dtype=dtype, seed=seed)
-        if self.shape != (task_spec.size,):
-            raise ValueError(f"a {type(task_spec).__name__} lays out {task_spec.size} numbers, the box has shape {self.shape}")
-        self.task_spec = task_spec
-
-    def __repr__(self) -> str:
-        return f"ReachingObservationBox({type(self.task_spec).__name__}, shape={self.shape})"
+        return ReachingObservationBox
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

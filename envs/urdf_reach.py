@@ -18,7 +18,8 @@ import numpy as np
 from gymnasium import spaces
 
 from .robot_file import RobotDescription, read_robot_file
-from .spec import PLACEHOLDER_RADIUS, ReachingObservationBox, URDFReachSpec
+from .observation_box import ReachingObservationBox
+from .spec import PLACEHOLDER_RADIUS, URDFReachSpec
 
 __all__ = ["URDFReachConfig", "URDFReachEnv"]
 

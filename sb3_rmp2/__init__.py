@@ -69,7 +69,7 @@ def __dir__() -> list[str]:
 
 
 def _register_envs() -> None:
-    importlib.import_module("sb3_rmp2.envs")
+    importlib.import_module("sb3_rmp2.envs.registration")  # registers the ids on import
 
 
 def _register_policy_aliases() -> None:

@@ -33,7 +33,7 @@ def test_registration_is_idempotent_and_module_prefix_works():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         sb3_rmp2.envs.register_envs()
-    assert gym.make("envs:sb3_rmp2/PointReach-v0").spec.max_episode_steps == 100
+    assert gym.make("sb3_rmp2.envs:sb3_rmp2/PointReach-v0").spec.max_episode_steps == 100
     assert gym.make("sb3_rmp2:sb3_rmp2/PointReachOOD-v0").spec.max_episode_steps == 150
 
 

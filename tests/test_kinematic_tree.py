@@ -180,7 +180,7 @@ def test_every_backend_equals_direct_on_the_panda_graph(panda, self_collision_pa
 def test_rmp2_policy_finds_the_panda_graph_from_its_spec(panda):
     from gymnasium import spaces
 
-    from sb3_rmp2.envs.spec import ReachingObservationBox
+    from sb3_rmp2.envs.observation_box import ReachingObservationBox
     from sb3_rmp2.policies import RMP2Policy
     from sb3_rmp2.robots.urdf_arm import URDFArmGraph
 

@@ -50,6 +50,46 @@ def test_the_envs_load_neither_torch_nor_sb3():
     )
 
 
+def test_the_specs_import_the_standard_library_only_and_the_robots_no_gymnasium():
+    run_python(
+        """
+        import sys
+        import sb3_rmp2.envs.spec, sb3_rmp2.envs.robot_file
+        loaded = [name for name in ("numpy", "gymnasium", "torch") if name in sys.modules]
+        assert not loaded, loaded
+        from sb3_rmp2.envs.spec import DEFAULT_SPEC, URDFReachSpec
+        from sb3_rmp2.robots import robot_for_spec
+        for spec in (DEFAULT_SPEC, URDFReachSpec.shipped("iiwa")):
+            robot_for_spec(spec).make_graph(spec)
+        assert "gymnasium" not in sys.modules
+        """
+    )
+
+
+@pytest.mark.parametrize(
+    "first_import",
+    ["from sb3_rmp2.envs import EPISODE_EVALUATION_TASKS", "import sb3_rmp2.envs.robot_registration", "import sb3_rmp2.envs.urdf_reach"],
+)
+def test_any_envs_module_can_be_the_first_import_and_the_ids_are_registered(first_import):
+    """The registration runs inside Gymnasium's first import; a module that it reads must not be
+    half-built then (a circular import)."""
+    run_python(
+        first_import
+        + """
+import gymnasium as gym
+from sb3_rmp2.envs import EPISODE_EVALUATION_TASKS, EVALUATION_TASKS
+assert "sb3_rmp2/IiwaReach-v0" in EPISODE_EVALUATION_TASKS and "sb3_rmp2/PointReach-v0" in EVALUATION_TASKS
+gym.make("sb3_rmp2/PointReach-v0").reset(seed=0)
+"""
+    )
+
+
+def test_import_envs_from_the_repository_root_is_refused():
+    """A second copy of every env class (``envs.spec.PointReachSpec`` beside ``sb3_rmp2.envs.spec``'s)."""
+    result = subprocess.run([sys.executable, "-c", "import envs"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert result.returncode != 0 and "import sb3_rmp2.envs, not 'envs'" in result.stderr
+
+
 @pytest.mark.parametrize("order", ["sb3_rmp2 first", "libraries first"])
 def test_import_sb3_rmp2_registers_envs_and_the_policy_alias_in_any_order(order):
     libraries = "import gymnasium as gym\nfrom stable_baselines3 import PPO\n"

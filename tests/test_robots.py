@@ -7,7 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from sb3_rmp2.envs.spec import DEFAULT_SPEC, PlanarArmSpec, PointReachSpec, ReachingObservationBox
+from sb3_rmp2.envs.observation_box import ReachingObservationBox
+from sb3_rmp2.envs.spec import DEFAULT_SPEC, PlanarArmSpec, PointReachSpec
 from sb3_rmp2.robots import ROBOTS, PlanarArmGraph, PointReachGraph, Robot, UnknownRobotError, register_robot, robot_for_spec
 
 
