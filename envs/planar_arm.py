@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from .observation_box import ReachingObservationBox
 from .planar_arm_core import (
     ArmTasks,
     PlanarArmConfig,
@@ -19,7 +20,6 @@ from .planar_arm_core import (
 )
 from .reaching_task import ReachingEnv, ReachingTask
 from .rendering import render_arm
-from .observation_box import ReachingObservationBox
 from .spec import PlanarArmSpec
 from .task_batch import Transition
 

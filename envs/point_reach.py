@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from .observation_box import ReachingObservationBox
 from .point_reach_core import (
     PointReachConfig,
     Tasks,
@@ -18,7 +19,6 @@ from .point_reach_core import (
 )
 from .reaching_task import ReachingEnv, ReachingTask
 from .rendering import render_scene
-from .observation_box import ReachingObservationBox
 from .task_batch import Transition
 
 __all__ = ["PointReachEnv", "PointReachTask", "observation_space"]

@@ -40,12 +40,11 @@ from __future__ import annotations
 
 import importlib.util
 import math
+import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
-
-import tomllib
 
 __all__ = ["SHIPPED_ROBOTS", "RobotDescription", "RobotFileError", "read_robot_file", "shipped_robot_file"]
 

@@ -17,8 +17,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .robot_file import RobotDescription, read_robot_file
 from .observation_box import ReachingObservationBox
+from .robot_file import RobotDescription, read_robot_file
 from .spec import PLACEHOLDER_RADIUS, URDFReachSpec
 
 __all__ = ["URDFReachConfig", "URDFReachEnv"]

@@ -17,6 +17,7 @@ import importlib
 import sys
 from typing import Any
 
+from sb3_rmp2._envs_folder import find_envs_where_the_link_is_missing
 from sb3_rmp2._import_hooks import when_imported
 
 __version__ = "0.2.0"
@@ -81,6 +82,7 @@ def _register_policy_aliases() -> None:
     importlib.import_module("sb3_rmp2.policies").register_policy_aliases()
 
 
+find_envs_where_the_link_is_missing()
 when_imported("gymnasium", _register_envs)
 when_imported("stable_baselines3", _register_policy_aliases)
 when_imported("sb3_contrib", _register_policy_aliases)

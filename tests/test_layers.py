@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-import configparser
+import os
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -13,9 +14,10 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def run_python(code: str, cwd: Path = ROOT) -> str:
+def run_python(code: str, cwd: Path = ROOT, pythonpath: Path | None = None) -> str:
+    environment = None if pythonpath is None else {**os.environ, "PYTHONPATH": str(pythonpath)}
     result = subprocess.run(
-        [sys.executable, "-c", textwrap.dedent(code)], cwd=cwd, capture_output=True, text=True, timeout=300
+        [sys.executable, "-c", textwrap.dedent(code)], cwd=cwd, capture_output=True, text=True, timeout=300, env=environment
     )
     assert result.returncode == 0, result.stderr
     return result.stdout
@@ -68,7 +70,11 @@ def test_the_specs_import_the_standard_library_only_and_the_robots_no_gymnasium(
 
 @pytest.mark.parametrize(
     "first_import",
-    ["from sb3_rmp2.envs import EPISODE_EVALUATION_TASKS", "import sb3_rmp2.envs.robot_registration", "import sb3_rmp2.envs.urdf_reach"],
+    [
+        "from sb3_rmp2.envs import EPISODE_EVALUATION_TASKS",
+        "import sb3_rmp2.envs.robot_registration",
+        "import sb3_rmp2.envs.urdf_reach",
+    ],
 )
 def test_any_envs_module_can_be_the_first_import_and_the_ids_are_registered(first_import):
     """The registration runs inside Gymnasium's first import; a module that it reads must not be
@@ -130,14 +136,46 @@ def test_a_users_own_envs_package_does_not_shadow_ours(tmp_path):
     )
 
 
-def test_the_wheel_installs_envs_under_the_package_only():
-    """setup.cfg's package list (what the wheel holds): sb3_rmp2.envs, through the sb3_rmp2/envs
-    link to the top-level envs/ folder, and no top-level envs."""
-    setuptools = pytest.importorskip("setuptools")
-    config = configparser.ConfigParser()
-    config.read(ROOT / "setup.cfg")
-    include = config["options.packages.find"]["include"].split()
-    packages = setuptools.find_packages(where=ROOT, include=include)
-    assert "sb3_rmp2.envs" in packages and "sb3_rmp2.rmp" in packages and "sb3_rmp2.npg" in packages
-    assert not [package for package in packages if package == "envs" or package.startswith("envs.")]
-    assert (ROOT / "sb3_rmp2" / "envs").resolve() == (ROOT / "envs").resolve()
+def copy_of_the_sources(destination: Path) -> Path:
+    """What a build reads (the package, the envs, the metadata), the sb3_rmp2/envs link kept a link."""
+    for name in ("sb3_rmp2", "envs"):
+        shutil.copytree(ROOT / name, destination / name, symlinks=True, ignore=shutil.ignore_patterns("__pycache__"))
+    for name in ("setup.cfg", "pyproject.toml", "README.md"):
+        shutil.copy(ROOT / name, destination / name)
+    return destination
+
+
+USE_THE_INSTALLED_COPY = """
+    import pathlib, sys
+    import gymnasium as gym
+    import sb3_rmp2, sb3_rmp2.envs
+    from sb3_rmp2.envs.spec import URDFReachSpec
+    where = pathlib.Path("{where}").resolve()
+    assert pathlib.Path(sb3_rmp2.envs.__file__).resolve().is_relative_to(where), sb3_rmp2.envs.__file__
+    assert URDFReachSpec.shipped("iiwa").robot.name == "iiwa"
+    assert "sb3_rmp2/IiwaReach-v0" in sb3_rmp2.envs.EPISODE_EVALUATION_TASKS
+    gym.make("sb3_rmp2/PointReach-v0").reset(seed=0)
+    """
+
+
+def test_the_wheel_holds_the_envs_and_the_robot_files_under_the_package_only(tmp_path):
+    """Built and installed (into a folder on PYTHONPATH, the venv's dependencies beside it), the
+    wheel has sb3_rmp2/envs with its robot files, no top-level envs, and runs from elsewhere."""
+    sources = copy_of_the_sources(tmp_path / "sources")
+    pip = [sys.executable, "-m", "pip", "--disable-pip-version-check", "-q"]
+    build = [*pip, "wheel", "--no-deps", "--no-build-isolation", "-w", tmp_path / "wheel", sources]
+    subprocess.run(build, check=True, timeout=300)
+    (wheel,) = (tmp_path / "wheel").glob("sb3_rmp2-*.whl")
+    site = tmp_path / "site"
+    subprocess.run([*pip, "install", "--no-deps", "--target", site, wheel], check=True, timeout=300)
+    assert (site / "sb3_rmp2" / "envs" / "robots" / "iiwa.toml").is_file() and not (site / "envs").exists()
+    assert (site / "sb3_rmp2" / "hyperparams" / "npg.yml").is_file()
+    run_python(USE_THE_INSTALLED_COPY.format(where=site), cwd=tmp_path, pythonpath=site)
+
+
+def test_a_checkout_without_the_link_finds_the_envs_folder(tmp_path):
+    """Git without symlinks (Windows' default) writes the link as a small text file."""
+    checkout = copy_of_the_sources(tmp_path / "checkout")
+    (checkout / "sb3_rmp2" / "envs").unlink()
+    (checkout / "sb3_rmp2" / "envs").write_text("../envs")
+    run_python(USE_THE_INSTALLED_COPY.format(where=checkout / "envs"), cwd=tmp_path, pythonpath=checkout)
