@@ -26,13 +26,10 @@ from sb3_rmp2.executors import EXECUTORS, RunsFailedError, check_ray_installed
 from sb3_rmp2.experiment import EXPERIMENT, experiment_command, plan_experiment
 from sb3_rmp2.run_directory import RunDirectoryError
 from sb3_rmp2.training import (
-    PAPER_LEARNED_PRESET,
-    PAPER_PRESET,
     MissingExtraError,
     TrainConfig,
     check_can_train,
     format_evaluation,
-    json_object,
     load_run_model,
     saved_run_evaluation_suite,
     train_command,
@@ -134,30 +131,16 @@ def add_config_arguments(parser: argparse.ArgumentParser) -> None:
             parser.add_argument(option, type=kind, default=default, choices=choices, help=help_text)
 
 
-def config_from_arguments(arguments: argparse.Namespace, given: list[str]) -> TrainConfig:
-    """The config of parsed options; a preset fills in the options not ``given`` on the command line."""
-    values = {item.name: getattr(arguments, item.name) for item in dataclasses.fields(TrainConfig)}
-    for name in JSON_OPTIONS:
-        values[name] = json_object(values[name], f"--{name.replace('_', '-')}")
-    if values["preset"] is not None:
-        explicit = {token.split("=")[0][2:].replace("-", "_") for token in given if token.startswith("--")}
-        preset = {
-            "paper": PAPER_PRESET,
-            "paper-learned": PAPER_LEARNED_PRESET,
-            "paper-grid": PAPER_PRESET | dict(seeds=list(range(8))),
-        }[values["preset"]]
-        values.update({key: value for key, value in preset.items() if key not in explicit})
-        for name in JSON_OPTIONS:  # a JSON option given with a preset adds to the preset's, key by key
-            if name in explicit and name in preset:
-                values[name] = preset[name] | values[name]
-    return TrainConfig(**values)
+def config_from_arguments(arguments: argparse.Namespace) -> TrainConfig:
+    """The config of parsed options; the config fills what was not given from its preset."""
+    return TrainConfig(**{item.name: getattr(arguments, item.name) for item in dataclasses.fields(TrainConfig)})
 
 
 def config_from_argv(argv: list[str]) -> TrainConfig:
     """The config of a ``train`` command line (without the word ``train``)."""
     parser = argparse.ArgumentParser()
     add_config_arguments(parser)
-    return config_from_arguments(parser.parse_args(argv), argv)
+    return config_from_arguments(parser.parse_args(argv))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -256,7 +239,7 @@ def main(argv: list[str] | None = None) -> Any:
             )
         if arguments.command == "plot":
             return plot_command(arguments.directories, arguments.out, arguments.metrics, arguments.best_so_far)
-        config = config_from_arguments(arguments, argv[1:])
+        config = config_from_arguments(arguments)
         if arguments.command == "experiment":
             plan = plan_experiment(config, arguments.configs)
             if arguments.executor == "ray":
