@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from sb3_rmp2 import NPG, cli, training
+from sb3_rmp2 import NPG, cli, run_factories, training
 from sb3_rmp2.atomic_files import atomic_save
 from sb3_rmp2.plots import read_progress
 
@@ -223,7 +223,7 @@ def test_without_tensorboard_the_logs_are_csv_with_one_warning(tmp_path, monkeyp
     from stable_baselines3.common import logger
 
     monkeypatch.setattr(logger, "SummaryWriter", None)
-    monkeypatch.setattr(training, "_warned_about_tensorboard", False)
+    monkeypatch.setattr(run_factories, "_warned_about_tensorboard", False)
     with pytest.warns(UserWarning, match="tensorboard is not installed") as warned:
         cli.main(["train", "--iterations", "2", "--seeds", "0", "1", "--out", str(tmp_path), *TINY])
     about_tensorboard = [str(w.message) for w in warned if "tensorboard is not installed" in str(w.message)]
