@@ -11,7 +11,15 @@ import numpy as np
 
 from sb3_rmp2.run_config import ALGORITHMS, MissingExtraError, TrainConfig
 
-__all__ = ["algorithm_class", "make_env", "make_logger", "make_model"]
+__all__ = [
+    "algorithm_class",
+    "algorithm_settings",
+    "make_env",
+    "make_logger",
+    "make_model",
+    "policy_settings",
+    "training_env_kwargs",
+]
 
 
 def algorithm_class(name: str) -> type:
@@ -38,12 +46,22 @@ def algorithm_class(name: str) -> type:
     raise ValueError(f"--algorithm must be one of {ALGORITHMS}, got {name!r}")
 
 
-def make_env(config: TrainConfig, seed: int, monitor_directory: Path | None = None):
-    """The training vector env: the native batched one for reaching envs, SB3's make_vec_env otherwise.
+def training_env_kwargs(config: TrainConfig) -> dict[str, Any]:
+    """The training env's arguments: ``--env-kwargs``, and ``--training-collision-check`` as the
+    env's ``collision_check`` where the env's config has one (point reach)."""
+    from sb3_rmp2.vec_env import reaching_env_class
 
-    ``--training-collision-check`` sets the env's ``collision_check`` where its config has one.
-    With ``monitor_directory``, the episodes are logged there as SB3's monitors log them
-    (``monitor.csv``, or ``<k>.monitor.csv`` per env of ``make_vec_env``), which RL Zoo's plots read.
+    env_class = reaching_env_class(config.env)
+    if env_class is not None and "collision_check" in env_class.task_class.config_class.__dataclass_fields__:
+        return {"collision_check": config.training_collision_check, **config.env_kwargs}
+    return dict(config.env_kwargs)
+
+
+def make_env(config: TrainConfig, seed: int, monitor_directory: Path | None = None):
+    """The training vector env (arguments: :func:`training_env_kwargs`): the native batched one for
+    reaching envs, SB3's make_vec_env otherwise. With ``monitor_directory``, the episodes are logged
+    there as SB3's monitors log them (``monitor.csv``, or ``<k>.monitor.csv`` per env of
+    ``make_vec_env``), which RL Zoo's plots read.
     """
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import VecMonitor
@@ -51,12 +69,9 @@ def make_env(config: TrainConfig, seed: int, monitor_directory: Path | None = No
     from sb3_rmp2.vec_env import ReachingVecEnv, reaching_env_class
 
     monitor = None if monitor_directory is None else str(monitor_directory)
-    env_class = reaching_env_class(config.env)
-    if env_class is None:
-        return make_vec_env(config.env, n_envs=config.n_envs, seed=seed, env_kwargs=config.env_kwargs, monitor_dir=monitor)
-    env_kwargs = dict(config.env_kwargs)
-    if "collision_check" in env_class.task_class.config_class.__dataclass_fields__:
-        env_kwargs = {"collision_check": config.training_collision_check, **env_kwargs}
+    env_kwargs = training_env_kwargs(config)
+    if reaching_env_class(config.env) is None:
+        return make_vec_env(config.env, n_envs=config.n_envs, seed=seed, env_kwargs=env_kwargs, monitor_dir=monitor)
     env = ReachingVecEnv.from_id(config.env, config.n_envs, **env_kwargs)
     env.seed(seed)
     return VecMonitor(env, filename=monitor)
@@ -82,13 +97,33 @@ def make_logger(directory: Path):
     return logger.configure(str(directory), ["csv", "stdout"])
 
 
-def make_model(config: TrainConfig, seed: int, env, log_directory: Path):
+def algorithm_settings(config: TrainConfig) -> dict[str, Any]:
+    """The algorithm's arguments of ``config`` (besides the policy, env, seed and device): train.py's
+    tuned settings per algorithm, then ``--algorithm-kwargs``. RL Zoo's hyperparameters
+    (:mod:`sb3_rmp2.zoo.hyperparams`) are these too."""
+    batch = config.n_envs * config.n_steps
+    common = dict(n_steps=config.n_steps, gamma=config.gamma, gae_lambda=config.gae_lambda, stats_window_size=config.n_envs)
+    tuned: dict[str, Any] = {
+        # Value-function fit: 10 epochs of minibatches of 128 at lr 3e-3 explained the returns
+        # better early in training than SB3-like 5 x 256 at 1e-3 (docs/results.md).
+        "npg": dict(
+            batch_size=min(128, batch),
+            learning_rate=3e-3,
+            step_size=config.step_size or (0.1 if config.policy == "rmp2" else 0.05),
+            n_critic_updates=10,
+        ),
+        "ppo": dict(batch_size=min(400, batch), n_epochs=10, learning_rate=3e-4),
+        "trpo": dict(batch_size=min(256, batch), target_kl=0.01),
+        "a2c": dict(learning_rate=7e-4),
+    }[config.algorithm]
+    return common | tuned | config.algorithm_kwargs
+
+
+def policy_settings(config: TrainConfig, action_scale: float) -> tuple[str, dict[str, Any]]:
+    """The policy (an SB3 alias) and its ``policy_kwargs`` of ``config`` on an env whose
+    acceleration per unit of action is ``action_scale``."""
     import sb3_rmp2
 
-    # Our envs publish their observation layout and acceleration per unit of action (50 point
-    # reach, 10 the arm) on the observation space; RMP2Policy finds the robot's graph from it.
-    task_spec = getattr(env.observation_space, "task_spec", None)
-    action_scale = task_spec.action_scale if task_spec is not None else 1.0
     if config.policy == "rmp2":
         policy = "RMP2Policy"
         graph_kwargs = dict(backend=config.backend, compile_solve=True if config.compile else None)
@@ -103,23 +138,17 @@ def make_model(config: TrainConfig, seed: int, env, log_directory: Path):
         # RMP2Policy takes the log std of the acceleration; MlpPolicy's is in units of the normalised action.
         shift = 0.0 if config.policy == "rmp2" else float(np.log(action_scale))
         policy_kwargs["log_std_init"] = config.log_std_init - shift
-    batch = config.n_envs * config.n_steps
-    common = dict(n_steps=config.n_steps, gamma=config.gamma, gae_lambda=config.gae_lambda, stats_window_size=config.n_envs)
-    settings: dict[str, Any] = {
-        # Value-function fit: 10 epochs of minibatches of 128 at lr 3e-3 explained the returns
-        # better early in training than SB3-like 5 x 256 at 1e-3 (docs/results.md).
-        "npg": dict(
-            batch_size=min(128, batch),
-            learning_rate=3e-3,
-            step_size=config.step_size or (0.1 if config.policy == "rmp2" else 0.05),
-            n_critic_updates=10,
-        ),
-        "ppo": dict(batch_size=min(400, batch), n_epochs=10, learning_rate=3e-4),
-        "trpo": dict(batch_size=min(256, batch), target_kl=0.01),
-        "a2c": dict(learning_rate=7e-4),
-    }[config.algorithm] | config.algorithm_kwargs
+    return policy, policy_kwargs
+
+
+def make_model(config: TrainConfig, seed: int, env, log_directory: Path):
+    """The model of ``config`` on ``env``, logging into ``log_directory``."""
+    # Our envs publish their observation layout and acceleration per unit of action (50 point
+    # reach, 10 the arm) on the observation space; RMP2Policy finds the robot's graph from it.
+    task_spec = getattr(env.observation_space, "task_spec", None)
+    policy, policy_kwargs = policy_settings(config, task_spec.action_scale if task_spec is not None else 1.0)
     model = algorithm_class(config.algorithm)(
-        policy, env, seed=seed, device=config.device, policy_kwargs=policy_kwargs, verbose=0, **common, **settings
+        policy, env, seed=seed, device=config.device, policy_kwargs=policy_kwargs, verbose=0, **algorithm_settings(config)
     )
     model.set_logger(make_logger(log_directory))
     return model

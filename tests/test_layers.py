@@ -169,7 +169,7 @@ def test_the_wheel_holds_the_envs_and_the_robot_files_under_the_package_only(tmp
     site = tmp_path / "site"
     subprocess.run([*pip, "install", "--no-deps", "--target", site, wheel], check=True, timeout=300)
     assert (site / "sb3_rmp2" / "envs" / "robots" / "iiwa.toml").is_file() and not (site / "envs").exists()
-    assert (site / "sb3_rmp2" / "hyperparams" / "npg.yml").is_file()
+    assert (site / "sb3_rmp2" / "zoo" / "hyperparams" / "npg.py").is_file()
     run_python(USE_THE_INSTALLED_COPY.format(where=site), cwd=tmp_path, pythonpath=site)
 
 

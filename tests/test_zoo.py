@@ -1,5 +1,5 @@
-"""RL Zoo as a front end (issue 18): ``python -m sb3_rmp2.zoo train|enjoy`` with NPG, the shipped
-hyperparameter files, and ``--optimize`` with RMP2Policy."""
+"""RL Zoo as a front end (issue 18): ``python -m sb3_rmp2.zoo train|enjoy`` with NPG, sb3_rmp2's
+hyperparameters (computed from train.py's settings), and ``--optimize`` with RMP2Policy."""
 
 from __future__ import annotations
 
@@ -12,8 +12,9 @@ pytest.importorskip("rl_zoo3")
 optuna = pytest.importorskip("optuna")
 
 from sb3_rmp2 import training  # noqa: E402
-from sb3_rmp2.zoo import hyperparams_file, register_with_zoo  # noqa: E402
+from sb3_rmp2.zoo import hyperparams_module, register_with_zoo  # noqa: E402
 from sb3_rmp2.zoo.__main__ import main, with_default_conf_file  # noqa: E402
+from sb3_rmp2.zoo.hyperparams import hyperparams_yaml, zoo_hyperparams  # noqa: E402
 from sb3_rmp2.zoo.samplers import policy_aware_sampler, sample_npg_params  # noqa: E402
 
 ENV_ID = "sb3_rmp2/PointReach-v0"
@@ -92,8 +93,9 @@ def test_samplers_keep_pi_empty_and_the_files_policy_settings():
 
 
 @pytest.mark.parametrize("algorithm", ALGORITHMS)
-def test_the_shipped_files_hold_train_pys_settings_for_every_registered_env(algorithm, tmp_path):
-    """A model made from the file's entry equals the one train.py makes (settings, policy, graph)."""
+def test_the_zoos_entries_make_the_model_train_py_makes_for_every_registered_env(algorithm, tmp_path):
+    """A model the zoo's algorithm class makes from the entry (as the zoo reads a YAML file: the
+    printed one) equals the one train.py makes (settings, policy, graph)."""
     import gymnasium as gym
 
     import sb3_rmp2.envs
@@ -101,7 +103,8 @@ def test_the_shipped_files_hold_train_pys_settings_for_every_registered_env(algo
     register_with_zoo()
     from rl_zoo3.utils import ALGOS
 
-    entries = yaml.safe_load(hyperparams_file(algorithm).read_text())
+    entries = yaml.safe_load(hyperparams_yaml(algorithm))
+    assert entries == zoo_hyperparams(algorithm)
     registered = [env_id for env_id in gym.registry if env_id.startswith("sb3_rmp2/")]
     assert set(registered) <= set(entries) and set(sb3_rmp2.envs.EVALUATION_TASKS) <= set(entries)
     settings = dict(entries[ENV_ID])
@@ -130,12 +133,28 @@ def test_the_shipped_files_hold_train_pys_settings_for_every_registered_env(algo
     assert entries["sb3_rmp2/PointReach-v0"]["env_kwargs"] == {"collision_check": config.training_collision_check}
 
 
-def test_the_conf_file_defaults_to_the_shipped_one_unless_given():
-    assert with_default_conf_file(["--algo", "npg"])[-2:] == ["--conf-file", str(hyperparams_file("npg"))]
-    assert with_default_conf_file(["--algo=trpo"])[-1] == str(hyperparams_file("trpo"))
-    assert with_default_conf_file([])[-1] == str(hyperparams_file("ppo"))  # the zoo's default algorithm
+def test_the_conf_file_defaults_to_sb3_rmp2s_module_unless_given():
+    assert with_default_conf_file(["--algo", "npg"])[-2:] == ["--conf-file", "sb3_rmp2.zoo.hyperparams.npg"]
+    assert with_default_conf_file(["--algo=trpo"])[-1] == hyperparams_module("trpo")
+    assert with_default_conf_file([])[-1] == hyperparams_module("ppo")  # the zoo's default algorithm
     assert with_default_conf_file(["--algo", "npg", "-conf", "mine.yml"]) == ["--algo", "npg", "-conf", "mine.yml"]
     assert with_default_conf_file(["--algo", "sac"]) == ["--algo", "sac"]  # no shipped file: the zoo's own
+
+
+def test_the_hyperparams_command_prints_the_yaml_file_the_zoo_reads(capsys, tmp_path, monkeypatch):
+    import importlib
+
+    main(["hyperparams", "--algo", "trpo"])
+    printed = capsys.readouterr().out
+    assert yaml.safe_load(printed) == importlib.import_module("sb3_rmp2.zoo.hyperparams.trpo").hyperparams
+    mine = tmp_path / "mine.yml"
+    mine.write_text(printed.replace("target_kl: 0.01", "target_kl: 0.02"))
+    zoo(monkeypatch, "train", "--algo", "trpo", "--env", ENV_ID, "-f", str(tmp_path), "-n", "200", "-conf", str(mine), *SMALL)
+    (run,) = (tmp_path / "trpo").iterdir()
+    settings = dict(yaml.load((run / "sb3_rmp2-PointReach-v0" / "config.yml").read_text(), Loader=yaml.UnsafeLoader))
+    assert settings["target_kl"] == 0.02
+    with pytest.raises(SystemExit, match="--algo: algorithm must be one of"):
+        main(["hyperparams", "--algo", "sac"])
 
 
 def test_usage_without_a_command():

@@ -4,8 +4,8 @@ RL Zoo's own ``train`` and ``enjoy`` (``rl_zoo3``, the ``[zoo]`` extra), with th
 at run time, in this process (no file of the zoo changes):
 
 - ``npg`` in the zoo's algorithm table (:class:`sb3_rmp2.NPG`), and its Optuna sampler;
-- the package's hyperparameter files (``sb3_rmp2/hyperparams/{npg,ppo,a2c,trpo}.yml``, one entry
-  per registered env, the settings ``train.py`` uses) as the default ``--conf-file``;
+- the package's hyperparameters (:mod:`sb3_rmp2.zoo.hyperparams`: one entry per registered env,
+  computed from the settings ``train.py`` uses) as the default ``--conf-file``;
 - ``--optimize`` with ``RMP2Policy``: the zoo's samplers propose ``net_arch=dict(pi=[...], vf=[...])``,
   which RMP2Policy refuses (its mean is the RMP² graph); :mod:`sb3_rmp2.zoo.samplers` keeps ``pi``
   empty, samples the value net only, and keeps the file's policy settings (graph, initial std).
@@ -16,17 +16,15 @@ the zoo's; with one of them and ``--study-name``, several machines share one stu
 
 from __future__ import annotations
 
-from pathlib import Path
+from sb3_rmp2.zoo.hyperparams import ZOO_ALGORITHMS
 
-__all__ = ["HYPERPARAMS_DIRECTORY", "hyperparams_file", "register_with_zoo"]
-
-HYPERPARAMS_DIRECTORY = Path(__file__).resolve().parent.parent / "hyperparams"
+__all__ = ["hyperparams_module", "register_with_zoo"]
 
 
-def hyperparams_file(algorithm: str) -> Path | None:
-    """The shipped hyperparameter file of ``algorithm`` (``"npg"``, ``"ppo"``, ...), or None."""
-    path = HYPERPARAMS_DIRECTORY / f"{algorithm}.yml"
-    return path if path.exists() else None
+def hyperparams_module(algorithm: str) -> str | None:
+    """The ``--conf-file`` of ``algorithm`` (``"npg"``, ``"ppo"``, ...): a module of
+    :mod:`sb3_rmp2.zoo.hyperparams`, or None for an algorithm sb3_rmp2 has no settings for."""
+    return f"sb3_rmp2.zoo.hyperparams.{algorithm}" if algorithm in ZOO_ALGORITHMS else None
 
 
 def register_with_zoo() -> None:
