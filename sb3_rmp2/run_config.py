@@ -146,7 +146,8 @@ class TrainConfig:
     backend: str = field(
         default="auto",
         metadata={
-            "help": "RMP² solver backend of RMP2Policy; auto: eager reverse, compiled forward once compiling pays",
+            "help": "RMP² solver backend of RMP2Policy's eager calls; auto: reverse below 2048 samples, forward from there"
+            " (rmp2()'s rule); the solve is compiled once compiling pays unless a backend is named (or --compile)",
             "choices": ("auto", *BACKENDS),
         },
     )

@@ -39,7 +39,7 @@ def compile_calls(monkeypatch):
 
 def test_auto_compiles_once_the_eager_solves_took_compile_after_seconds(compile_calls):
     graph = PointReachGraph(compile_after_seconds=0.05)
-    assert graph.backend == "auto" and graph.eager_backend == "reverse" and graph.compile_solve is None
+    assert graph.backend == "auto" and graph.compile_solve is None
     obs = observations(4)
     calls, spent = 0, 0.0
     while not graph.uses_compiled_solve():
@@ -88,6 +88,21 @@ def test_evaluations_solve_eagerly_and_leave_the_compile_decision_alone(compile_
     assert model.policy.action_net.eager_solve_seconds == 0.0 and compile_calls == []
 
 
+def test_auto_means_rmp2s_rule_in_a_graph_too(monkeypatch):
+    """One meaning of ``backend="auto"``: the eager backend for the batch size (reverse below
+    AUTO_FORWARD_BATCH samples, forward from there), in ``rmp2()`` and in a graph's eager calls."""
+    from sb3_rmp2.rmp import solver
+
+    used = []
+    for name in ("reverse", "forward"):
+        real = solver.BACKENDS[name]
+        monkeypatch.setitem(solver.BACKENDS, name, lambda *args, _name=name, _real=real: used.append(_name) or _real(*args))
+    graph = PointReachGraph(compile_solve=False)
+    graph(observations(2))
+    graph(observations(solver.AUTO_FORWARD_BATCH))
+    assert used == ["reverse", "forward"]
+
+
 def test_auto_stays_eager_below_the_threshold_and_without_a_compiler(compile_calls, monkeypatch):
     graph = PointReachGraph(compile_after_seconds=3600.0)
     for _ in range(3):
@@ -97,7 +112,7 @@ def test_auto_stays_eager_below_the_threshold_and_without_a_compiler(compile_cal
     never(observations(2))
     assert compile_calls == [] and not never.uses_compiled_solve()
     named = PointReachGraph(backend="forward")
-    assert named.compile_solve is False and named.eager_backend == "forward"
+    assert named.compile_solve is False and named.backend == "forward"
 
 
 def test_a_pickled_graph_leaves_its_compiled_function_behind(compile_calls):

@@ -26,7 +26,7 @@ from sb3_rmp2.rmp.contract import LeafRMP, TaskMap
 from sb3_rmp2.rmp.saved_settings import module_settings, restore_module_settings
 from sb3_rmp2.rmp.solver import BACKENDS, rmp2
 
-__all__ = ["COMPILED_BACKEND", "COMPILE_TRACE_VARIABLE", "EAGER_BACKEND", "RMPGraph", "compile_failure_message"]
+__all__ = ["COMPILED_BACKEND", "COMPILE_TRACE_VARIABLE", "RMPGraph", "compile_failure_message"]
 
 LOGGER = logging.getLogger(__name__)
 COMPILE_TRACE_VARIABLE = "SB3_RMP2_COMPILE_TRACE"
@@ -47,8 +47,6 @@ def compile_failure_message(graph_name: str, error: BaseException) -> str:
     )
 
 
-EAGER_BACKEND = "reverse"
-"""The eager backend of ``backend="auto"``: the fastest eager one at the envs' batch sizes."""
 COMPILED_BACKEND = "forward"
 """The backend that is compiled: reverse mode differentiates inside the forward pass and cannot be."""
 
@@ -75,10 +73,13 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
     :param action_size: ``d``, checked against the action space.
     :param action_scale: acceleration per unit of action.
 
-    **Speed: ``backend="auto"`` (the default).** Eager calls solve with the ``"reverse"`` backend
-    (the fastest eager one at the envs' batch sizes, docs/benchmarks.md); once the eager solves
-    have taken ``compile_after_seconds`` in all, the graph switches to the ``"forward"`` backend
-    under ``torch.compile`` (each grad mode compiles on its next call). This is the ski-rental
+    **Speed: ``backend="auto"`` and ``compile_solve=None`` (the defaults).** ``"auto"`` means what
+    it means for :func:`sb3_rmp2.rmp2`: each eager call solves with the faster eager backend for
+    its batch size (:func:`sb3_rmp2.rmp.solver.auto_backend`: ``"reverse"`` below 2,048 samples, so
+    every rollout, ``"forward"`` from there). Whether the graph compiles is ``compile_solve``'s
+    choice: with ``None``, once the eager solves have taken ``compile_after_seconds`` in all, the
+    graph switches to the ``"forward"`` backend under ``torch.compile`` (each grad mode compiles on
+    its next call). This is the ski-rental
     rule: a run pays at most about the compile time in eager solves before compiling, so a short
     run (the main job) never compiles and a long one pays the compile once and then runs at
     compiled speed; in hindsight it costs at most about twice the better of "never compile" and
@@ -106,11 +107,11 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
         ``compile_solve=True``, which needs ``"forward"``).
     :param max_action: largest action component after the saturation, in action units, ``>= 1``;
         ``None``: no saturation.
-    :param compile_solve: ``None`` (the default): compile as ``backend="auto"`` decides (never for
-        a named backend); ``True``: compile from the first call; ``False``: never. (Not
+    :param compile_solve: ``None`` (the default): compile once it pays (see Speed) if ``backend`` is
+        ``"auto"``, never for a named backend; ``True``: compile from the first call; ``False``: never. (Not
         ``compile``: that name is ``nn.Module.compile``, which an attribute would shadow.)
     :param solve_in_float64: solve in float64 (see Precision); ``False``: in the observation's dtype.
-    :param compile_after_seconds: with ``backend="auto"``, the eager solve time after which the
+    :param compile_after_seconds: with ``compile_solve=None``, the eager solve time after which the
         graph compiles: about what compiling costs (docs/benchmarks.md).
     """
 
@@ -147,7 +148,6 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
             raise ValueError(f"action_scale must be > 0, got {action_scale}")
         self.solve_in_float64 = solve_in_float64
         self.backend = backend
-        self.eager_backend = EAGER_BACKEND if backend == "auto" else backend
         if compile_solve is None:
             compile_solve = None if backend == "auto" else False
         self.compile_solve = compile_solve
@@ -167,7 +167,6 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
 
     HOW_TO_SOLVE = (
         "backend",
-        "eager_backend",
         "compile_solve",
         "compile_after_seconds",
         "eager_solve_seconds",
@@ -208,7 +207,7 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
 
     @contextlib.contextmanager
     def evaluating(self):
-        """Inside, with ``backend="auto"``: solve eagerly and leave the compile decision as it was.
+        """Inside, with ``compile_solve=None``: solve eagerly and leave the compile decision as it was.
         Evaluations run other batch sizes than training, and with static shapes each would be a
         compile of its own; nor are they the repeated solves compiling pays off on (without this,
         a 30-iteration run's evaluations tipped it over the threshold and it compiled, in CI).
@@ -257,12 +256,12 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
 
     def solve(self, observation: torch.Tensor, backend: str | None = None) -> torch.Tensor:
         """The action of checked observations, ``(B, n_obs) -> (B, d)``, in the observation's dtype,
-        solved eagerly with ``backend`` (default: the graph's eager backend)."""
+        solved eagerly with ``backend`` (default: the graph's; ``"auto"`` is :func:`sb3_rmp2.rmp2`'s rule)."""
         dtype = observation.dtype
         if self.solve_in_float64:
             observation = observation.to(torch.float64)
         q, qd, task_map, leaf_rmps = self.build(observation)
-        action = rmp2(task_map, leaf_rmps, q, qd, backend=backend or self.eager_backend) / self.action_scale
+        action = rmp2(task_map, leaf_rmps, q, qd, backend=backend or self.backend) / self.action_scale
         if self.max_action is not None:  # direction-preserving saturation, see the class docstring
             action = action / (action.abs().amax(dim=1, keepdim=True) / self.max_action).clamp(min=1.0)
         return action.to(dtype)
