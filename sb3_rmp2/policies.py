@@ -39,15 +39,17 @@ class RMP2Policy(ActorCriticPolicy):
     spec the env publishes on its observation space, so ``PPO("RMP2Policy", env)`` needs no
     ``policy_kwargs`` on any registered robot's env; ``graph`` names one of the robot's
     configurations, ``graph_class`` replaces the robot's graph. Trained parameters: the graph's
-    (by default the learned goal RMP) and a state-independent log standard deviation. The value
+    (by default the learned residual of the goal RMP) and a state-independent log standard deviation. The value
     function is a separate MLP on the flattened observation. Orthogonal initialisation, if on,
     touches the value function only: the RMP networks keep their own initialisation.
 
     :param observation_space: a flat ``Box``.
     :param action_space: a ``Box`` of the graph's action size.
     :param lr_schedule: learning-rate schedule.
-    :param graph: a named configuration of the env's robot (``"paper"``, the default: the paper's
-        policy class; ``"residual"``, ``"attractor"``; see ``sb3_rmp2.robots.ROBOTS``).
+    :param graph: a named configuration of the env's robot (None: the robot's ``default_graph``,
+        ``"residual"`` for the shipped robots, a learned residual on the robot's tuned prior;
+        ``"paper"``: the paper's policy class, the learned goal RMP from scratch; ``"attractor"``;
+        see ``sb3_rmp2.robots.ROBOTS``).
     :param graph_class: an :class:`RMPGraph` subclass instead of the robot's graph (it gets the
         env's spec as ``spec`` if it takes one and ``graph_kwargs`` has none).
     :param graph_kwargs: keyword arguments of the graph, on top of the named configuration

@@ -65,7 +65,8 @@ class TrainConfig:
     graph: str | None = field(
         default=None,
         metadata={
-            "default_text": "residual; paper with --preset paper, learned with paper-learned",
+            "default_text": "the env's robot's default graph, residual for the shipped robots; paper with --preset"
+            " paper, learned with paper-learned",
             "help": "RMP2Policy's graph, one of the env's robot's named graphs (checked against the env's robot "
             "before anything is written; a robot registered from your package may name its own). Shipped: "
             "residual (a learned residual on a tuned attractor), paper (the paper's learned goal RMP from scratch), "
@@ -220,12 +221,13 @@ class TrainConfig:
 DEFAULTS: dict[str, Any] = dict(
     iterations=30,
     seeds=[0],
-    graph="residual",
+    graph=None,
     training_collision_check="sampled",
     value_features="observation",
     step_size=None,
 )
-"""The options a preset may set, at their values without one (the fields' default is None: unset)."""
+"""The options a preset may set, at their values without one (the fields' default is None: unset).
+``graph=None`` is the env's robot's default graph (``Robot.default_graph``), as for RMP2Policy."""
 
 PAPER_PRESET = dict(iterations=500, training_collision_check="sampled", graph="paper")
 """The paper's run length, training-time collision check and policy class (Appendix D.1, D.2); the

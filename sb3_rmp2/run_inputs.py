@@ -43,9 +43,9 @@ def reaching_env_ids() -> list[str]:
     return sorted(set(EVALUATION_TASKS) | set(EPISODE_EVALUATION_TASKS))
 
 
-def check_reaching_env(env_id: str, env_kwargs: dict[str, Any], policy: str, graph: str) -> None:
+def check_reaching_env(env_id: str, env_kwargs: dict[str, Any], policy: str, graph: str | None) -> None:
     """``--env`` can train: a registered reaching env that ``env_kwargs`` can make, whose robot
-    has ``graph`` for RMP2Policy; for the neural net also any env with a Box action space (trained
+    has ``graph`` for RMP2Policy (None: the robot's default); for the neural net also any env with a Box action space (trained
     unevaluated, as docs/training.md says). Makes the env once (and closes it)."""
     import gymnasium as gym
 
@@ -83,7 +83,7 @@ def check_reaching_env(env_id: str, env_kwargs: dict[str, Any], policy: str, gra
         robot = robot_for_spec(spec)
     except UnknownRobotError as error:
         raise ValueError(f"--env {env_id}: {error}") from None
-    if graph not in robot.graphs:
+    if graph is not None and graph not in robot.graphs:
         raise ValueError(f"--graph must be one of {sorted(robot.graphs)} for {env_id} (the {robot.name} robot), got {graph!r}")
 
 

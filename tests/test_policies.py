@@ -117,10 +117,13 @@ def test_evaluate_actions_gives_gradients_to_the_learned_rmp():
 
 
 def test_ortho_init_leaves_the_rmp_networks_alone_and_log_std_is_in_acceleration_units():
+    from sb3_rmp2.robots import robot_for_spec
+
     torch.manual_seed(5)
-    reference = PointReachGraph()
+    reference = robot_for_spec(DEFAULT_SPEC).make_graph(DEFAULT_SPEC)  # the default graph: residual
     torch.manual_seed(5)
     model = PPO("RMP2Policy", ENV_ID, **SMALL[PPO], policy_kwargs=dict(ortho_init=True, log_std_init=0.0))
+    assert type(model.policy.graph.goal_rmp).__name__ == "ResidualGoalRMP"
     for expected, actual in zip(reference.parameters(), model.policy.graph.parameters(), strict=True):
         assert torch.equal(expected, actual)
     physical_std = model.policy.log_std.exp() * DEFAULT_SPEC.action_scale

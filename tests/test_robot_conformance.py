@@ -179,6 +179,6 @@ def test_the_collision_count_sees_collisions_without_barriers(eval_id, arguments
     """Control: the attractor with the barrier metric clipped to 0 drives into obstacles, and the count sees it."""
     torch.manual_seed(0)
     graph_kwargs = dict(goal_rmp="attractor", barrier_kwargs=dict(max_metric=0.0))
-    model = PPO("RMP2Policy", eval_id, policy_kwargs=dict(graph_kwargs=graph_kwargs))
+    model = PPO("RMP2Policy", eval_id, policy_kwargs=dict(graph="paper", graph_kwargs=graph_kwargs))
     collided, _ = count_collisions(model, eval_id, dict(arguments), seed=1000)
     assert collided > 0

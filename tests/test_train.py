@@ -356,7 +356,7 @@ def test_paper_learned_preset_is_the_paper_run_with_the_learning_fixes(tmp_path)
 
 def test_paper_preset_sets_defaults_that_explicit_options_override():
     assert cli.config_from_argv(["--preset", "paper"]).graph == "paper"
-    assert cli.config_from_argv([]).graph == "residual"
+    assert cli.config_from_argv([]).graph is None  # the env's robot's default graph: residual for the shipped robots
     assert cli.config_from_argv(["--preset", "paper"]).iterations == 500
     assert cli.config_from_argv(["--preset", "paper", "--iterations", "7"]).iterations == 7
     assert cli.config_from_argv([]).iterations == 30

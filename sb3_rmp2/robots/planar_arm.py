@@ -204,4 +204,4 @@ class PlanarArmGraph(ReachingGraph):
         return c.q, c.qd, task_map, leaves
 
 
-register_robot(Robot("planar_arm", PlanarArmSpec, PlanarArmGraph, PLANAR_ARM_GRAPHS))
+register_robot(Robot("planar_arm", PlanarArmSpec, PlanarArmGraph, PLANAR_ARM_GRAPHS, default_graph="residual"))

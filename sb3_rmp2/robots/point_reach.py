@@ -177,4 +177,4 @@ class PointReachGraph(ReachingGraph):
         return c.q, c.qd, task_map, leaves
 
 
-register_robot(Robot("point_reach", PointReachSpec, PointReachGraph, POINT_REACH_GRAPHS))
+register_robot(Robot("point_reach", PointReachSpec, PointReachGraph, POINT_REACH_GRAPHS, default_graph="residual"))

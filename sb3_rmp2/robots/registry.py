@@ -29,7 +29,8 @@ class Robot:
     :param graph_class: the :class:`RMPGraph` subclass; built as ``graph_class(spec=spec, **kwargs)``.
     :param graphs: named graph configurations (``graph_class`` keyword arguments); ``"paper"`` is
         the paper's policy class (the learned goal RMP from scratch).
-    :param default_graph: the configuration :class:`RMP2Policy` builds when none is named.
+    :param default_graph: the configuration :class:`RMP2Policy` and train.py build when none is
+        named (the shipped robots': ``"residual"``, a learned residual on the robot's tuned prior).
     """
 
     name: str

@@ -205,4 +205,4 @@ def _narrowed_limits(kinematics: KinematicTree, limits: Mapping[str, float], *, 
     return narrowed
 
 
-register_robot(Robot("urdf_arm", URDFReachSpec, URDFArmGraph, URDF_ARM_GRAPHS))
+register_robot(Robot("urdf_arm", URDFReachSpec, URDFArmGraph, URDF_ARM_GRAPHS, default_graph="residual"))

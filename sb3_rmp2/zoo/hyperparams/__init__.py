@@ -33,7 +33,10 @@ def zoo_hyperparams(algorithm: str) -> dict[str, dict[str, Any]]:
         config = TrainConfig(algorithm=algorithm) if env_id == "default" else TrainConfig(algorithm=algorithm, env=env_id)
         entry: dict[str, Any] = dict(
             policy="RMP2Policy",
-            policy_kwargs=f"dict(log_std_init=0.0, graph={config.graph!r})",
+            # no graph named where train.py names none: RMP2Policy builds the env's robot's default
+            policy_kwargs="dict(log_std_init=0.0)"
+            if config.graph is None
+            else f"dict(log_std_init=0.0, graph={config.graph!r})",
             n_envs=config.n_envs,
             n_timesteps=config.total_timesteps,
             **algorithm_settings(config),
