@@ -94,29 +94,33 @@ def observations(env_id: str, n: int = 16) -> torch.Tensor:
 
 
 # Direct on a URDF arm's graph takes ~9 s a call (one backward pass per leaf coordinate: ~150 on
-# the iiwa, whatever the batch), ~40 s a case: those cases are slow, out of CI, which checks the
-# fast backends against each other on the arms instead.
+# the iiwa, whatever the batch), so it is computed once per graph and dtype for all fast backends,
+# and those cases are slow, out of CI, which checks the fast backends against each other on the
+# arms instead.
+FAST_BACKENDS = tuple(sorted(set(BACKENDS) - {"direct"}))
 BACKEND_CASES = [
-    pytest.param(env_id, backend, "direct", marks=[pytest.mark.slow] if env_id in URDF_ENV_IDS else [])
+    pytest.param(
+        env_id, FAST_BACKENDS, "direct", marks=[pytest.mark.slow] if env_id in URDF_ENV_IDS else [], id=f"{env_id}-vs-direct"
+    )
     for env_id in ENV_IDS
-    for backend in sorted(set(BACKENDS) - {"direct"})
-] + [(env_id, "forward", "reverse") for env_id in URDF_ENV_IDS]
+] + [pytest.param(env_id, ("forward",), "reverse", id=f"{env_id}-forward-vs-reverse") for env_id in URDF_ENV_IDS]
 
 
-@pytest.mark.parametrize(("env_id", "backend", "reference"), BACKEND_CASES)
-def test_every_backend_equals_direct_on_the_robots_graph(env_id, backend, reference):
+@pytest.mark.parametrize(("env_id", "backends", "reference"), BACKEND_CASES)
+def test_every_backend_equals_direct_on_the_robots_graph(env_id, backends, reference):
     robot = robot_of(env_id)
     spec = gym.make(env_id).unwrapped.task_spec
     observation = observations(env_id)
     for graph in learned_graphs(env_id):
         actions = {}
-        for name in (reference, backend):
-            torch.manual_seed(0)  # the same learned weights in both
+        for name in (reference, *backends):
+            torch.manual_seed(0)  # the same learned weights in all
             solver = robot.make_graph(spec, graph, backend=name, max_action=None)
             actions[name] = [solver(observation.to(dtype)) for dtype in (torch.float64, torch.float32)]
-        for expected, actual in zip(actions[reference], actions[backend], strict=True):
-            assert torch.isfinite(actual).all()
-            torch.testing.assert_close(actual, expected, rtol=1e-5, atol=1e-7)
+        for backend in backends:
+            for expected, actual in zip(actions[reference], actions[backend], strict=True):
+                assert torch.isfinite(actual).all()
+                torch.testing.assert_close(actual, expected, rtol=1e-5, atol=1e-7, msg=lambda m, b=backend: f"{b}: {m}")
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
