@@ -34,7 +34,9 @@ __all__ = [
     "PLACEHOLDER_RADIUS",
     "PlanarArmSpec",
     "PointReachSpec",
+    "REMOVED_SPECS",
     "ReachingSpec",
+    "RemovedSpecError",
     "URDFReachSpec",
 ]
 
@@ -161,10 +163,29 @@ class URDFReachSpec(ReachingSpec):
         return self.robot.action_scale
 
 
+class RemovedSpecError(ValueError):
+    """A saved model's observation space holds a spec class this version no longer has."""
+
+
+REMOVED_SPECS = {
+    "PandaSpec": (
+        "a Franka Panda model saved by sb3_rmp2 0.2.0: 0.3.0 made the Panda a robot file (envs/robots/panda.toml, "
+        "URDFReachSpec) read by one generic graph, whose collision spheres differ from 0.2.0's PandaGraph by up to "
+        "0.3 mm, so the saved policy cannot be rebuilt exactly; retrain it on sb3_rmp2/PandaReach-v0, or load it "
+        "with sb3_rmp2 0.2.0"
+    ),
+}
+"""Spec classes of earlier versions, and why a model holding one cannot load."""
+
+
 def __getattr__(name: str):
     # Models saved by 0.2.0 pickled their observation space as sb3_rmp2.envs.spec.ReachingObservationBox.
     if name == "ReachingObservationBox":
         from .observation_box import ReachingObservationBox
 
         return ReachingObservationBox
+    if name in REMOVED_SPECS:
+        # A ValueError, not an AttributeError: SB3's loader turns the latter into a warning and a
+        # KeyError about missing spaces that hides why.
+        raise RemovedSpecError(f"sb3_rmp2.envs.spec.{name}: {REMOVED_SPECS[name]}")
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

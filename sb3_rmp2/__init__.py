@@ -20,7 +20,7 @@ from typing import Any
 from sb3_rmp2._envs_folder import find_envs_where_the_link_is_missing
 from sb3_rmp2._import_hooks import when_imported
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
 
 _LAZY = {
     # the math core (torch only)

@@ -95,6 +95,14 @@ class RMP2Policy(ActorCriticPolicy):
         if not isinstance(net_arch, dict) or net_arch.get("pi", []) != [] or "vf" not in net_arch:
             raise ValueError(f"net_arch must be dict(pi=[], vf=[hidden sizes]) for RMP2Policy, got {net_arch!r}")
         self.graph_class, self.graph_kwargs = resolve_graph(observation_space, graph, graph_class, graph_kwargs)
+        # The robot's named configuration this policy builds (None: a graph_class of the user's).
+        # Recorded in the graph's saved settings: a model saved with the default graph loads as
+        # that configuration even after the default changed (see load_state_dict).
+        self.configuration = (
+            None if graph_class is not None else graph or robot_for_spec(observation_space.task_spec).default_graph
+        )
+        self._configuration_named = graph is not None or graph_class is not None
+        self._given_graph_kwargs = dict(graph_kwargs or {})
         self.value_features = value_features  # read by _build, which super().__init__ calls
         super().__init__(
             observation_space,
@@ -107,9 +115,10 @@ class RMP2Policy(ActorCriticPolicy):
             **kwargs,
         )
 
-    def _build(self, lr_schedule: Schedule) -> None:
-        """SB3's ``_build`` with the RMP² graph as ``action_net`` and no re-initialisation of it."""
+    def _make_graph(self) -> RMPGraph:
+        """The graph of :attr:`graph_class` and :attr:`graph_kwargs`, checked against the spaces."""
         graph = self.graph_class(**self.graph_kwargs)
+        graph.configuration = self.configuration
         if graph.observation_size != self.observation_space.shape[0]:
             raise ValueError(
                 f"{self.graph_class.__name__} reads observations of size {graph.observation_size}, "
@@ -120,6 +129,11 @@ class RMP2Policy(ActorCriticPolicy):
                 f"{self.graph_class.__name__} outputs actions of size {graph.action_size}, "
                 f"but the action space has shape {self.action_space.shape}"
             )
+        return graph
+
+    def _build(self, lr_schedule: Schedule) -> None:
+        """SB3's ``_build`` with the RMP² graph as ``action_net`` and no re-initialisation of it."""
+        graph = self._make_graph()
         assert isinstance(self.action_dist, DiagGaussianDistribution)
         self._build_mlp_extractor()
         features = value_features_module(self.value_features, getattr(self.observation_space, "task_spec", None))
@@ -143,10 +157,37 @@ class RMP2Policy(ActorCriticPolicy):
         """The RMP² graph that gives the mean action."""
         return self.action_net
 
+    def load_state_dict(self, state_dict, strict: bool = True, assign: bool = False):
+        """Load parameters and saved settings; first, where this policy was built with its robot's
+        default graph (none named) and the saved one was another configuration (the default has
+        changed since: 0.2.0 built ``"paper"`` for every robot), rebuild the graph as the saved
+        configuration, and the optimizer over its parameters. A configuration that was named is
+        kept: the saved settings then refuse a graph of another structure, naming the module."""
+        saved = saved_configuration(state_dict.get("action_net._extra_state"))
+        if not self._configuration_named and saved is not None and saved != self.configuration:
+            self.configuration = saved
+            self.graph_class, self.graph_kwargs = resolve_graph(self.observation_space, saved, None, self._given_graph_kwargs)
+            self.action_net = self._make_graph().to(self.device)
+            learning_rate = self.optimizer.param_groups[0]["lr"]  # the saved optimizer state sets it again
+            self.optimizer = self.optimizer_class(self.parameters(), lr=learning_rate, **self.optimizer_kwargs)
+        return super().load_state_dict(state_dict, strict=strict, assign=assign)
+
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
         data.update(graph_class=self.graph_class, graph_kwargs=self.graph_kwargs, value_features=self.value_features)
         return data
+
+
+def saved_configuration(record: Any) -> str | None:
+    """The named configuration a saved graph's settings record (``RMPGraph.get_extra_state``) was
+    built as: recorded since 0.3.0; a 0.2.0 record without it was its robot's default then,
+    ``"paper"``; None for anything else (a graph_class of the user's, no record)."""
+    if not isinstance(record, dict) or not isinstance(record.get("modules"), dict):
+        return None
+    settings = record["modules"].get("", {}).get("settings", {})
+    if "configuration" in settings:
+        return settings["configuration"]
+    return "paper" if record.get("version") == "0.2.0" else None
 
 
 def resolve_graph(

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import io
 import warnings
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -19,6 +21,7 @@ from sb3_rmp2.robots.registry import ROBOTS
 
 ENV_ID = "sb3_rmp2/PointReach-v0"
 SETTINGS_KEY = "action_net._extra_state"
+DATA = Path(__file__).resolve().parent / "data"
 
 
 def point_robot():
@@ -141,3 +144,50 @@ def test_the_record_is_plain_data_and_round_trips_dataclasses_and_tensors():
     changed = restore_module_settings(graph, module_settings(other, "1.0"), "1.0")
     assert set(changed) == {"max_action", "barrier.coast_when_leaving", "probe"}
     assert graph.max_action == 2.0 and graph.barrier.coast_when_leaving and torch.equal(graph.probe, torch.arange(3.0))
+
+
+def test_a_model_saved_with_the_default_graph_keeps_it_when_the_default_changes(tmp_path, monkeypatch):
+    """No graph named: the policy records the configuration it built (the robot's default), and
+    loading builds that one, not today's default."""
+    env = gym.make(ENV_ID)
+    model = PPO("RMP2Policy", env, n_steps=64, batch_size=64, seed=0)
+    assert model.policy.graph.configuration == point_robot().default_graph == "residual"
+    model.save(tmp_path / "model.zip")
+    observations = np.stack([env.reset(seed=seed)[0] for seed in range(8)])
+    before, _ = model.predict(observations, deterministic=True)
+    robot = point_robot()
+    spec_class = next(spec for spec, registered in ROBOTS.items() if registered is robot)
+    monkeypatch.setitem(ROBOTS, spec_class, dataclasses.replace(robot, default_graph="paper"))
+    assert type(PPO("RMP2Policy", env, n_steps=64, batch_size=64).policy.graph.goal_rmp).__name__ == "LearnedGoalRMP"
+    loaded = PPO.load(tmp_path / "model.zip", env=env)
+    assert type(loaded.policy.graph.goal_rmp).__name__ == "ResidualGoalRMP"
+    after, _ = loaded.predict(observations, deterministic=True)
+    np.testing.assert_array_equal(after, before)
+    loaded.learn(64)  # the rebuilt graph's parameters are the optimizer's
+
+
+@pytest.mark.parametrize("load", ["PPO.load", "load_run_model"])
+def test_a_point_reach_model_saved_by_0_2_0_acts_as_it_did_and_says_so_once(load):
+    """0.2.0 built the paper's class when no graph was named; today's default is the residual."""
+    from sb3_rmp2.training import load_run_model
+
+    saved = np.load(DATA / "point_reach_0.2.0_actions.npz")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        path = DATA / "point_reach_0.2.0.zip"
+        model = PPO.load(path) if load == "PPO.load" else load_run_model(path, algorithm="ppo")
+    about_version = [str(w.message) for w in caught if "saved by sb3_rmp2 0.2.0" in str(w.message)]
+    assert len(about_version) == 1, [str(w.message) for w in caught]
+    assert type(model.policy.graph.goal_rmp).__name__ == "LearnedGoalRMP"
+    actions, _ = model.predict(saved["observations"], deterministic=True)
+    np.testing.assert_array_equal(actions, saved["actions"])
+
+
+def test_a_panda_model_saved_by_0_2_0_is_refused_saying_why():
+    from sb3_rmp2.envs.spec import RemovedSpecError
+    from sb3_rmp2.training import load_run_model
+
+    with pytest.raises(RemovedSpecError, match=r"PandaSpec: a Franka Panda model saved by sb3_rmp2 0\.2\.0.*retrain it"):
+        PPO.load(DATA / "panda_0.2.0.zip")
+    with pytest.raises(ValueError, match=r"panda_0\.2\.0\.zip does not load as a ppo model: RemovedSpecError"):
+        load_run_model(DATA / "panda_0.2.0.zip", algorithm="ppo")

@@ -157,6 +157,8 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
         self.compile_seconds: float | None = None
         self._compiled: CompiledSolve | None = None
         self.max_action = max_action
+        self.configuration: str | None = None
+        """The robot's named configuration this graph was built as (set by RMP2Policy; saved)."""
         self.observation_size = observation_size
         self.action_size = action_size
         self.action_scale = action_scale
