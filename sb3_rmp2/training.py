@@ -10,6 +10,7 @@ read back (:mod:`sb3_rmp2.saved_runs`); their names are importable from here too
 from __future__ import annotations
 
 import dataclasses
+import gc
 import os
 import time
 import warnings
@@ -17,6 +18,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
+from sb3_rmp2.process_memory import release_free_memory
 from sb3_rmp2.run_config import (
     ALGORITHMS,
     DEFAULTS,
@@ -104,6 +106,9 @@ def train_run(config: TrainConfig, seed: int) -> dict[str, Any]:
         return _train_and_evaluate(config, seed, env, directory, checkpoint, resumed_state)
     finally:
         env.close()
+        # Runs that share a process would otherwise keep the freed heap pages of this one.
+        gc.collect()
+        release_free_memory()
 
 
 def _train_and_evaluate(

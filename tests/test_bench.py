@@ -158,6 +158,21 @@ def test_the_memory_benchmark_prints_the_rss_after_each_run(capsys):
     assert len(sizes) == 2 and min(sizes) > 10
     printed = capsys.readouterr().out
     assert "| 2 |" in printed and "growth over run 1" in printed
+    run_memory.main(["--per-iteration", "--iterations", "2", "--n-envs", "2", "--policy", "nn"])
+    printed = capsys.readouterr().out
+    assert "|   iteration 2 |" in printed and "iteration 3" not in printed
+
+
+def test_a_run_hands_its_freed_heap_pages_back(monkeypatch, tmp_path):
+    from sb3_rmp2 import process_memory, training
+
+    assert process_memory.resident_megabytes() > 10
+    assert process_memory.release_free_memory() is True  # glibc here
+    trims = []
+    monkeypatch.setattr(training, "release_free_memory", lambda: trims.append(1) or True)
+    config = training.TrainConfig(policy="nn", iterations=1, n_envs=2, eval_episodes=1, out=str(tmp_path), progress_bar=False)
+    training.train_run(config, 0)
+    assert trims == [1]
 
 
 def test_fk_libraries_benchmark_prints_our_error_against_pybullet(capsys):

@@ -116,7 +116,8 @@ def test_every_backend_equals_direct_on_the_robots_graph(env_id, backends, refer
         for name in (reference, *backends):
             torch.manual_seed(0)  # the same learned weights in all
             solver = robot.make_graph(spec, graph, backend=name, max_action=None)
-            actions[name] = [solver(observation.to(dtype)) for dtype in (torch.float64, torch.float32)]
+            with torch.no_grad():  # values only: a kept autograd graph of Direct's ~150 backward passes is GBs
+                actions[name] = [solver(observation.to(dtype)) for dtype in (torch.float64, torch.float32)]
         for backend in backends:
             for expected, actual in zip(actions[reference], actions[backend], strict=True):
                 assert torch.isfinite(actual).all()

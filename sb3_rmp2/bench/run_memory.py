@@ -5,7 +5,11 @@ trains, saves, evaluates and plots ``--runs`` seeds one after another in this pr
 as ``train.py train --workers 1`` does (:func:`sb3_rmp2.training.train_run`), and prints the
 resident set size after each, with its growth over the first run's. Issue 32's target: growth
 after the first run <= 5 %. The largest Python allocations that grew between the first and the
-last run are listed with ``--trace`` (tracemalloc; slows the runs).
+last run are listed with ``--trace`` (tracemalloc; slows the runs). ``--trim`` hands the C
+allocator's free pages back to the system after each run (glibc's ``malloc_trim``), which tells
+memory that is held from memory that is only kept free (a run does it itself since it was found;
+``--no-trim-in-run`` measures without that). ``--per-iteration`` prints the RSS after
+every iteration of each run (one long run: is its memory flat?).
 """
 
 from __future__ import annotations
@@ -16,21 +20,24 @@ import tempfile
 import tracemalloc
 from pathlib import Path
 
-__all__ = ["main", "resident_megabytes"]
+from sb3_rmp2.process_memory import release_free_memory, resident_megabytes
+
+__all__ = ["main"]
 
 
-def resident_megabytes() -> float:
-    """This process's resident set size in MB (Linux ``/proc``; elsewhere the peak from ``resource``)."""
-    try:
-        with open("/proc/self/status") as status:
-            for line in status:
-                if line.startswith("VmRSS:"):
-                    return int(line.split()[1]) / 1024
-    except OSError:
-        pass
-    import resource
+def rss_per_iteration_callback():
+    """An SB3 callback that prints the RSS at the end of each rollout (iteration)."""
+    from stable_baselines3.common.callbacks import BaseCallback
 
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    class PrintResidentMemory(BaseCallback):
+        def _on_rollout_end(self) -> None:
+            iteration = self.model.num_timesteps // self.model.n_steps // self.model.n_envs
+            print(f"|   iteration {iteration} | {resident_megabytes():.0f} | |", flush=True)
+
+        def _on_step(self) -> bool:
+            return True
+
+    return PrintResidentMemory()
 
 
 def main(argv: list[str] | None = None) -> list[float]:
@@ -43,13 +50,19 @@ def main(argv: list[str] | None = None) -> list[float]:
     parser.add_argument("--n-envs", type=int, default=8)
     parser.add_argument("--eval-episodes", type=int, default=10)
     parser.add_argument("--trace", action="store_true", help="list the Python allocations that grew (tracemalloc)")
+    parser.add_argument("--trim", action="store_true", help="malloc_trim(0) after each run here too (glibc)")
+    parser.add_argument("--no-trim-in-run", action="store_true", help="runs do not trim their freed memory (as before)")
+    parser.add_argument("--per-iteration", action="store_true", help="also print the RSS after every iteration")
     args = parser.parse_args(argv)
 
     import torch
 
+    import sb3_rmp2.training
     from sb3_rmp2.training import TrainConfig, train_run
 
     torch.set_num_threads(1)
+    if args.no_trim_in_run:
+        sb3_rmp2.training.release_free_memory = lambda: False
     if args.trace:
         tracemalloc.start(10)
     sizes, first_snapshot = [], None
@@ -68,9 +81,21 @@ def main(argv: list[str] | None = None) -> list[float]:
         print(f"{args.runs} runs of {label}, one process")
         print("| run | RSS after it (MB) | growth over run 1 |")
         print("|---|---|---|")
+        if args.per_iteration:  # one long run's training loop (no evaluation), RSS per iteration
+            from sb3_rmp2.training import make_env, make_model
+
+            env = make_env(config, seed=0)
+            print(f"one run of {label}: RSS after each iteration")
+            print("| iteration | RSS (MB) | |")
+            print("|---|---|---|")
+            make_model(config, 0, env, Path(out)).learn(config.total_timesteps, callback=rss_per_iteration_callback())
+            env.close()
+            return [resident_megabytes()]
         for seed in range(args.runs):
             train_run(config, seed)
             gc.collect()
+            if args.trim:
+                release_free_memory()
             sizes.append(resident_megabytes())
             print(f"| {seed + 1} | {sizes[-1]:.0f} | {100 * (sizes[-1] / sizes[0] - 1):+.1f} % |", flush=True)
             if args.trace and seed == 0:
