@@ -330,7 +330,9 @@ def test_rmp_graph_build_is_abstract_and_nn_module_compile_is_not_shadowed():
 
 def test_relative_value_features_feed_the_critic_and_survive_save_load(tmp_path):
     from sb3_rmp2.envs.spec import URDFReachSpec
-    from sb3_rmp2.value_features import ArmRelativeValueFeatures, RelativeValueFeatures, value_features_module
+    from sb3_rmp2.robots.planar_arm import ArmRelativeValueFeatures
+    from sb3_rmp2.robots.point_reach import RelativeValueFeatures
+    from sb3_rmp2.value_features import value_features_module
 
     model = PPO("RMP2Policy", ENV_ID, seed=0, policy_kwargs=dict(value_features="relative"), **SMALL[PPO])
     assert isinstance(model.policy.mlp_extractor.value_net[0], RelativeValueFeatures)
@@ -348,7 +350,7 @@ def test_relative_value_features_feed_the_critic_and_survive_save_load(tmp_path)
 
 
 def test_relative_value_features_are_the_offsets_and_clearances():
-    from sb3_rmp2.value_features import RelativeValueFeatures
+    from sb3_rmp2.robots.point_reach import RelativeValueFeatures
 
     # x = (1, 2), xd = (0, -1), g = (4, 6); one obstacle at (1, 5) of radius 1, two empty slots.
     observation = torch.tensor([[1.0, 2.0, 0.0, -1.0, 4.0, 6.0, 1.0, 5.0, 1.0, 0.0, 0.0, -1.0, 0.0, 0.0, -1.0]])
@@ -361,7 +363,7 @@ def test_relative_value_features_are_the_offsets_and_clearances():
 
 def test_arm_relative_value_features_follow_the_forward_kinematics():
     from sb3_rmp2.envs.spec import PlanarArmSpec
-    from sb3_rmp2.value_features import ArmRelativeValueFeatures
+    from sb3_rmp2.robots.planar_arm import ArmRelativeValueFeatures
 
     spec = PlanarArmSpec()  # 3 links of 0.25 m
     # q = (0, pi/2, 0): joints (0.25, 0), (0.25, 0.25), end effector (0.25, 0.5); qd = (1, 0, 0) turns

@@ -16,7 +16,7 @@ from sb3_rmp2.envs.spec import PlanarArmSpec
 from sb3_rmp2.rmp.contract import GoalRMP, LeafRMP, TaskMap, bind_goal_rmp
 from sb3_rmp2.rmp.rmps import CollisionBarrier, Damping, MaskedRMP, VelocityCap
 from sb3_rmp2.rmp.taskmaps import distance_to_circles
-from sb3_rmp2.robots.reaching import ReachingGraph
+from sb3_rmp2.robots.reaching import ReachingGraph, goal_features, obstacle_features
 from sb3_rmp2.robots.registry import Robot, register_robot
 
 __all__ = [
@@ -204,4 +204,60 @@ class PlanarArmGraph(ReachingGraph):
         return c.q, c.qd, task_map, leaves
 
 
-register_robot(Robot("planar_arm", PlanarArmSpec, PlanarArmGraph, PLANAR_ARM_GRAPHS, default_graph="residual"))
+class ArmRelativeValueFeatures(nn.Module):
+    """Workspace features of a planar arm's observation, through its forward kinematics.
+
+    Per sample: :func:`goal_features` of the end effector (its offset to the goal, whose norm is
+    the env's per-step cost, its velocity ``J(q) qd``, its speed towards the goal), ``sin q`` and
+    ``cos q`` (n each; the observation's angles wrap), ``qd`` (n), and per obstacle slot
+    ``o_k - x_ee`` (2), the smallest distance of the arm's control points (``fractions`` along each
+    link) to its surface and a presence flag (all zero for an empty slot).
+
+    :param spec: the arm's observation layout.
+    :param fractions: control points along each link for the clearance (0: its joint, 1: its end,
+        which is the next joint).
+    """
+
+    def __init__(self, spec: PlanarArmSpec, fractions: tuple[float, ...] = (0.25, 0.5, 0.75, 1.0)) -> None:
+        super().__init__()
+        if not isinstance(spec, PlanarArmSpec):
+            raise ValueError(f"ArmRelativeValueFeatures needs a PlanarArmSpec, got {type(spec).__name__}")
+        self.spec = spec
+        n, k = spec.n_links, spec.max_obstacles
+        self.size = 6 + 3 * n + 4 * k
+        # Buffers (not saved): they follow the policy's .to(device / dtype).
+        self.register_buffer("link_lengths", torch.full((n,), spec.link_length), persistent=False)
+        self.register_buffer("fractions", torch.tensor(tuple(fractions)), persistent=False)
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        """:param observation: ``(B, spec.size)``. :return: ``(B, self.size)``."""
+        spec = self.spec
+        q, qd, goal = (observation[:, part] for part in (spec.configuration, spec.velocity, spec.goal))
+        lengths = self.link_lengths.to(observation.dtype)
+        joints = planar_arm_joint_positions(q, lengths)  # (B, n + 1, 2)
+        end_effector = joints[:, -1]
+        # d/dt of sum_i l_i (cos phi_i, sin phi_i), phi = cumsum(q): sum_i l_i phid_i (-sin phi_i, cos phi_i).
+        angles, angle_rates = torch.cumsum(q, dim=1), torch.cumsum(qd, dim=1)
+        link_velocity = (lengths * angle_rates).unsqueeze(-1) * torch.stack((-torch.sin(angles), torch.cos(angles)), dim=-1)
+        end_effector_velocity = link_velocity.sum(dim=1)
+        # Fraction 1 of each link is its end joint, so these points include the joints.
+        points = planar_arm_link_points(joints, self.fractions.to(observation.dtype))  # (B, n * P, 2)
+        centers, radii = spec.obstacle_centers(observation), spec.obstacle_radii(observation)
+        to_points = points.unsqueeze(1) - centers.unsqueeze(2)  # (B, K, P, 2)
+        clearance = to_points.norm(dim=-1).amin(dim=-1, keepdim=True) - radii.unsqueeze(-1)  # (B, K, 1)
+        per_obstacle = obstacle_features(centers - end_effector.unsqueeze(1), clearance, radii)
+        return torch.cat(
+            [goal_features(end_effector, end_effector_velocity, goal), torch.sin(q), torch.cos(q), qd, per_obstacle], dim=1
+        )
+
+
+register_robot(
+    Robot(
+        "planar_arm",
+        PlanarArmSpec,
+        PlanarArmGraph,
+        PLANAR_ARM_GRAPHS,
+        default_graph="residual",
+        relative_value_features=ArmRelativeValueFeatures,
+    )
+)

@@ -17,7 +17,7 @@ from sb3_rmp2.envs.spec import DEFAULT_SPEC, PointReachSpec
 from sb3_rmp2.rmp.contract import GoalRMP, LeafRMP, TaskMap, bind_goal_rmp
 from sb3_rmp2.rmp.rmps import CollisionBarrier, Damping, MaskedRMP
 from sb3_rmp2.rmp.taskmaps import distance_to_circles
-from sb3_rmp2.robots.reaching import ReachingGraph
+from sb3_rmp2.robots.reaching import ReachingGraph, goal_features, obstacle_features
 from sb3_rmp2.robots.registry import Robot, register_robot
 
 __all__ = [
@@ -177,4 +177,44 @@ class PointReachGraph(ReachingGraph):
         return c.q, c.qd, task_map, leaves
 
 
-register_robot(Robot("point_reach", PointReachSpec, PointReachGraph, POINT_REACH_GRAPHS, default_graph="residual"))
+class RelativeValueFeatures(nn.Module):
+    """Goal- and obstacle-relative features of a point robot's observation.
+
+    Per sample: ``e = x - g`` (w), ``|e|``, ``xd`` (w), the speed towards the goal
+    ``-xd . e / |e|``, and per obstacle slot ``o_k - x`` (w), the distance to its surface
+    ``|o_k - x| - r_k`` and a presence flag (all zero for an empty slot).
+
+    :param spec: the point robot's observation layout.
+    """
+
+    def __init__(self, spec: PointReachSpec) -> None:
+        super().__init__()
+        if not isinstance(spec, PointReachSpec):
+            raise ValueError(
+                f"value_features='relative' needs a point robot (PointReachSpec), got {type(spec).__name__}: "
+                "an arm's goal is in the workspace, its configuration in joint space"
+            )
+        self.spec = spec
+        w, k = spec.workspace_dim, spec.max_obstacles
+        self.size = 2 * w + 2 + k * (w + 2)
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        """:param observation: ``(B, spec.size)``. :return: ``(B, self.size)``."""
+        spec = self.spec
+        position, velocity, goal = (observation[:, part] for part in (spec.configuration, spec.velocity, spec.goal))
+        radii = spec.obstacle_radii(observation)
+        to_obstacle = spec.obstacle_centers(observation) - position.unsqueeze(1)  # (B, K, w)
+        clearance = to_obstacle.norm(dim=-1, keepdim=True) - radii.unsqueeze(-1)
+        return torch.cat([goal_features(position, velocity, goal), obstacle_features(to_obstacle, clearance, radii)], dim=1)
+
+
+register_robot(
+    Robot(
+        "point_reach",
+        PointReachSpec,
+        PointReachGraph,
+        POINT_REACH_GRAPHS,
+        default_graph="residual",
+        relative_value_features=RelativeValueFeatures,
+    )
+)

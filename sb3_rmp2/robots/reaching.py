@@ -154,3 +154,26 @@ class ReachingGraph(RMPGraph):
             radii,
             radii > 0,
         )
+
+
+# --- value features (the critic's inputs, sb3_rmp2.value_features) ---------------------------------
+def goal_features(position: torch.Tensor, velocity: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+    """``e = x - g`` (w), ``|e|``, ``xd`` (w) and the speed towards the goal ``-xd . e / |e|``.
+
+    :param position: ``(B, w)``. :param velocity: ``(B, w)``. :param goal: ``(B, w)``.
+    :return: ``(B, 2 w + 2)``.
+    """
+    offset = position - goal
+    distance = offset.norm(dim=1, keepdim=True)
+    approach = -(velocity * offset).sum(dim=1, keepdim=True) / distance.clamp(min=1e-3)
+    return torch.cat([offset, distance, velocity, approach], dim=1)
+
+
+def obstacle_features(to_obstacle: torch.Tensor, clearance: torch.Tensor, radii: torch.Tensor) -> torch.Tensor:
+    """Per obstacle slot the vector to it, a clearance and a presence flag, zero for empty slots.
+
+    :param to_obstacle: ``(B, K, w)``. :param clearance: ``(B, K, 1)``. :param radii: ``(B, K)``
+        (empty slots: not positive). :return: ``(B, K * (w + 2))``.
+    """
+    present = (radii > 0).to(to_obstacle.dtype).unsqueeze(-1)  # (B, K, 1)
+    return torch.cat([to_obstacle * present, clearance * present, present], dim=-1).flatten(1)

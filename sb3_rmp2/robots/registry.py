@@ -10,6 +10,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from torch import nn
+
 from sb3_rmp2.envs.spec import ReachingSpec
 from sb3_rmp2.rmp.graph import RMPGraph
 
@@ -29,6 +31,7 @@ class Robot:
     :param graph_class: the :class:`RMPGraph` subclass; built as ``graph_class(spec=spec, **kwargs)``.
     :param graphs: named graph configurations (``graph_class`` keyword arguments); ``"paper"`` is
         the paper's policy class (the learned goal RMP from scratch).
+    :param relative_value_features: the module of the robot's relative value features, or None.
     :param default_graph: the configuration :class:`RMP2Policy` and train.py build when none is
         named (the shipped robots': ``"residual"``, a learned residual on the robot's tuned prior).
     """
@@ -38,6 +41,9 @@ class Robot:
     graph_class: type[RMPGraph]
     graphs: Mapping[str, Mapping[str, Any]] = field(default_factory=lambda: {"paper": {}})
     default_graph: str = "paper"
+    relative_value_features: type[nn.Module] | None = None
+    """``value_features="relative"``'s critic input: a module ``(spec)`` mapping observations
+    ``(B, spec.size)`` to ``(B, module.size)`` goal- and obstacle-relative features; None: none."""
 
     def __post_init__(self) -> None:
         if not (isinstance(self.spec_class, type) and issubclass(self.spec_class, ReachingSpec)):
