@@ -32,9 +32,9 @@ from .robot_file import RobotDescription, read_robot_file, shipped_robot_file
 __all__ = [
     "DEFAULT_SPEC",
     "PLACEHOLDER_RADIUS",
+    "REMOVED_SPECS",
     "PlanarArmSpec",
     "PointReachSpec",
-    "REMOVED_SPECS",
     "ReachingSpec",
     "RemovedSpecError",
     "URDFReachSpec",

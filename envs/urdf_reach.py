@@ -9,6 +9,7 @@ class with another file. A single-robot Gymnasium env (vectorise it with SB3's `
 from __future__ import annotations
 
 import os
+import tempfile
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, ClassVar
@@ -361,6 +362,42 @@ class URDFReachEnv(gym.Env):
             "is_success": distance <= config.goal_tolerance,
         }
         return self._observe(), reward, terminated, truncated, info
+
+    # --- resuming a run exactly (sb3_rmp2.resume_state) ------------------------------------------
+    def get_state(self) -> dict[str, Any]:
+        """Everything the next steps depend on: the task, the step count, the generator and the
+        simulator's state as PyBullet saves it (``saveBullet``: positions, velocities and the
+        contact solver's warm start; a joint reset alone drifted by 3e-5 within 6 steps)."""
+        with tempfile.TemporaryDirectory() as folder:
+            path = os.path.join(folder, "world.bullet")
+            self._p.saveBullet(path, physicsClientId=self.client)
+            with open(path, "rb") as handle:
+                world = handle.read()
+        return {
+            "goal": self.goal.copy(),
+            "centers": self.centers.copy(),
+            "radii": self.radii.copy(),
+            "steps": self.steps,
+            "np_random": self.np_random.bit_generator.state,
+            "world": world,
+        }
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Continue from :meth:`get_state`'s ``state`` (of an env of the same robot file and task)."""
+        for body in self.obstacle_bodies:
+            self._p.removeBody(body, physicsClientId=self.client)
+        self.goal, self.centers, self.radii = (np.array(state[key]) for key in ("goal", "centers", "radii"))
+        self.steps = int(state["steps"])
+        placed = int((self.radii > 0).sum())
+        self.obstacle_bodies = [self._sphere(c, r) for c, r in zip(self.centers[:placed], self.radii[:placed], strict=True)]
+        if self.render_mode is not None:
+            self._mark_goal()
+        with tempfile.TemporaryDirectory() as folder:  # restoreState reads a file, not bytes
+            path = os.path.join(folder, "world.bullet")
+            with open(path, "wb") as handle:
+                handle.write(state["world"])
+            self._p.restoreState(fileName=path, physicsClientId=self.client)
+        self.np_random.bit_generator.state = state["np_random"]
 
     def close(self) -> None:
         if getattr(self, "client", None) is not None and self._p.isConnected(self.client):

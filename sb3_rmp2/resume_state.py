@@ -7,9 +7,11 @@ generators (torch's samples the actions), the episode-statistics buffers behind
 update, which SB3 writes with the next iteration's row), the last observation (``load(env=...)``
 discards it, so the env is reset onto new tasks) and the vector env's own state (its robots'
 tasks and generators). Checkpoints write those to ``checkpoint_state.pkl`` next to
-``checkpoint.zip``; a resume restores them when they belong to the checkpoint. Only sb3_rmp2's
-native vector envs can hand over their state; for others (the Panda's PyBullet envs under
-``make_vec_env``) the env is reset as before and the resumed rows are a continuation, not a copy.
+``checkpoint.zip``; a resume restores them when they belong to the checkpoint. The envs that
+can hand over their state: sb3_rmp2's native vector envs, and ``make_vec_env``'s ``DummyVecEnv``
+of the robot files' PyBullet envs (each env's simulator state, task and generator, and its
+wrappers' counters); for other envs the env is reset as before and the resumed rows are a
+continuation, not a copy.
 """
 
 from __future__ import annotations
@@ -30,12 +32,59 @@ MONITOR_FIELDS = ("episode_returns", "episode_lengths", "episode_count")
 LOGGER_FIELDS = ("name_to_value", "name_to_count", "name_to_excluded")
 
 
+WRAPPER_FIELDS = {
+    # SB3's Monitor: the episode in progress and the finished ones' statistics
+    "Monitor": ("rewards", "needs_reset", "episode_returns", "episode_lengths", "episode_times", "total_steps"),
+    "TimeLimit": ("_elapsed_steps",),
+    "OrderEnforcing": ("_has_reset",),
+    # Gymnasium's checks of the first reset and steps (it compares a step's data with the previous one's)
+    "PassiveEnvChecker": ("checked_reset", "checked_step", "checked_render", "checked_data_reuse", "_previous_data"),
+}
+"""The counters of the wrappers ``make_vec_env`` puts around an env, by wrapper class name."""
+
+
+def _wrapper_chain(env) -> list:
+    chain = [env]
+    while hasattr(chain[-1], "env"):
+        chain.append(chain[-1].env)
+    return chain
+
+
+def _wrapped_env_state(env) -> dict[str, Any]:
+    layers = [
+        {name: copy.deepcopy(getattr(layer, name)) for name in WRAPPER_FIELDS.get(type(layer).__name__, ())}
+        for layer in _wrapper_chain(env)[:-1]
+    ]
+    return {"wrappers": layers, "env": env.unwrapped.get_state()}
+
+
+def _set_wrapped_env_state(env, state: dict[str, Any]) -> None:
+    for layer, fields in zip(_wrapper_chain(env)[:-1], state["wrappers"], strict=True):
+        for name, value in fields.items():
+            setattr(layer, name, copy.deepcopy(value))
+    env.unwrapped.set_state(state["env"])
+
+
 def _env_state(env) -> dict[str, Any] | None:
-    """The state of ``VecMonitor(ReachingVecEnv)``, or None for any other env."""
+    """The state of ``VecMonitor(ReachingVecEnv)``, or of a ``DummyVecEnv`` whose envs can give
+    theirs (``get_state``: the robot files' PyBullet envs), or None for any other env."""
     inner = getattr(env, "venv", None)
-    if inner is None or not hasattr(inner, "get_state"):
-        return None
-    return {"monitor": {name: copy.deepcopy(getattr(env, name)) for name in MONITOR_FIELDS}, "env": inner.get_state()}
+    if inner is not None and hasattr(inner, "get_state"):
+        return {"monitor": {name: copy.deepcopy(getattr(env, name)) for name in MONITOR_FIELDS}, "env": inner.get_state()}
+    envs = getattr(env, "envs", None)
+    if envs and all(hasattr(one.unwrapped, "get_state") for one in envs):
+        return {"envs": [_wrapped_env_state(one) for one in envs]}
+    return None
+
+
+def _set_env_state(env, state: dict[str, Any]) -> None:
+    if "envs" in state:
+        for one, its_state in zip(env.envs, state["envs"], strict=True):
+            _set_wrapped_env_state(one, its_state)
+        return
+    env.venv.set_state(state["env"])
+    for name, value in state["monitor"].items():
+        setattr(env, name, copy.deepcopy(value))
 
 
 def capture_resume_state(model) -> dict[str, Any]:
@@ -63,9 +112,7 @@ def restore_resume_state(model, path: Path) -> bool:
     env = model.get_env()
     if state["num_timesteps"] != model.num_timesteps or state["env"] is None or _env_state(env) is None:
         return False
-    env.venv.set_state(state["env"]["env"])
-    for name, value in state["env"]["monitor"].items():
-        setattr(env, name, copy.deepcopy(value))
+    _set_env_state(env, state["env"])
     torch.set_rng_state(state["rng"]["torch"])
     np.random.set_state(state["rng"]["numpy"])
     random.setstate(state["rng"]["python"])

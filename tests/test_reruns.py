@@ -50,11 +50,25 @@ def test_the_same_command_twice_gives_the_same_run_compiled(tmp_path):
     assert_same_run(tmp_path / "a" / "npg-rmp2-seed3", tmp_path / "b" / "npg-rmp2-seed3")
 
 
-def test_a_resumed_run_logs_the_rows_of_an_uninterrupted_one(tmp_path, monkeypatch):
+@pytest.mark.parametrize(
+    "env_options",
+    [
+        pytest.param([], id="point reach (native vec env)"),
+        # three PyBullet runs: ~40 s alone, more beside CI's other work
+        pytest.param(
+            ["--env", "sb3_rmp2/IiwaReach-v0", "--n-envs", "2", "--n-steps", "20"],
+            id="iiwa (PyBullet envs)",
+            marks=pytest.mark.slow,
+        ),
+    ],
+)
+def test_a_resumed_run_logs_the_rows_of_an_uninterrupted_one(env_options, tmp_path, monkeypatch):
     from sb3_rmp2.callbacks import AtomicCheckpointCallback
     from sb3_rmp2.plots import read_progress
 
-    options = [*TINY, "--iterations", "3", "--checkpoint-every", "1", "--eval-every", "0"]
+    if env_options:
+        pytest.importorskip("pybullet")
+    options = [*TINY, "--iterations", "3", "--checkpoint-every", "1", "--eval-every", "0", *env_options]
     cli.main(["train", *options, "--out", str(tmp_path / "whole")])
     real_save, saves = AtomicCheckpointCallback.save, []
 
