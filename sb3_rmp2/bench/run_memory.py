@@ -49,6 +49,7 @@ def main(argv: list[str] | None = None) -> list[float]:
     parser.add_argument("--iterations", type=int, default=2)
     parser.add_argument("--n-envs", type=int, default=8)
     parser.add_argument("--eval-episodes", type=int, default=10)
+    parser.add_argument("--backend", default="auto", help="RMP2Policy's backend (a named one never compiles)")
     parser.add_argument("--trace", action="store_true", help="list the Python allocations that grew (tracemalloc)")
     parser.add_argument("--trim", action="store_true", help="malloc_trim(0) after each run here too (glibc)")
     parser.add_argument("--no-trim-in-run", action="store_true", help="runs do not trim their freed memory (as before)")
@@ -74,6 +75,7 @@ def main(argv: list[str] | None = None) -> list[float]:
             iterations=args.iterations,
             n_envs=args.n_envs,
             eval_episodes=args.eval_episodes,
+            backend=args.backend,
             out=str(Path(out)),
             progress_bar=False,
         )
