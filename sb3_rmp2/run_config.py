@@ -147,7 +147,7 @@ class TrainConfig:
     backend: str = field(
         default="auto",
         metadata={
-            "help": "RMP² solver backend of RMP2Policy's eager calls; auto: reverse below 2048 samples, forward from there"
+            "help": "RMP² solver backend of RMP2Policy's eager calls; auto: reverse below 4096 samples, forward from there"
             " (rmp2()'s rule); the solve is compiled once compiling pays unless a backend is named (or --compile)",
             "choices": ("auto", *BACKENDS),
         },

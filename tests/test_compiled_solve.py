@@ -93,6 +93,7 @@ def test_auto_means_rmp2s_rule_in_a_graph_too(monkeypatch):
     AUTO_FORWARD_BATCH samples, forward from there), in ``rmp2()`` and in a graph's eager calls."""
     from sb3_rmp2.rmp import solver
 
+    monkeypatch.setattr(solver, "AUTO_FORWARD_BATCH", 8)  # the rule, at a batch a test can afford
     used = []
     for name in ("reverse", "forward"):
         real = solver.BACKENDS[name]

@@ -75,7 +75,7 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
 
     **Speed: ``backend="auto"`` and ``compile_solve=None`` (the defaults).** ``"auto"`` means what
     it means for :func:`sb3_rmp2.rmp2`: each eager call solves with the faster eager backend for
-    its batch size (:func:`sb3_rmp2.rmp.solver.auto_backend`: ``"reverse"`` below 2,048 samples, so
+    its batch size (:func:`sb3_rmp2.rmp.solver.auto_backend`: ``"reverse"`` below 4,096 samples, so
     every rollout, ``"forward"`` from there). Whether the graph compiles is ``compile_solve``'s
     choice: with ``None``, once the eager solves have taken ``compile_after_seconds`` in all, the
     graph switches to the ``"forward"`` backend under ``torch.compile`` (each grad mode compiles on

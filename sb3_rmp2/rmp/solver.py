@@ -36,11 +36,13 @@ BACKENDS: dict[str, RootRMPFunction] = {
     "direct": direct_root_rmp,
 }
 
-AUTO_FORWARD_BATCH = 2048
+AUTO_FORWARD_BATCH = 4096
 """From this batch size on, ``backend="auto"`` solves in forward mode. Eager, the reverse backend
 was faster at B <= 1024 (its ~6 backward passes cost less Python overhead than the forward
 backend's nested jvps) and the forward backend at B >= 4096, on the point-robot graph in float32
-and float64, with and without gradients (docs/benchmarks.md)."""
+and float64, with and without gradients (docs/benchmarks.md); in NPG training on point reach
+(updates of 3,200 samples) the reverse backend was faster (10 iterations: 11.0 s of CPU against
+11.3-13.9 s), so the switch is at 4096, not 2048 as before."""
 
 
 def auto_backend(batch_size: int) -> str:
