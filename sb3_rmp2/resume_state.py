@@ -50,10 +50,15 @@ def _wrapper_chain(env) -> list:
     return chain
 
 
+def _wrapper_fields(layer) -> list[str]:
+    """The counters of ``layer``, found through its classes (RL Zoo replaces Gymnasium's
+    ``TimeLimit`` with a subclass of it once ``rl_zoo3`` is imported)."""
+    return [name for cls in type(layer).__mro__ for name in WRAPPER_FIELDS.get(cls.__name__, ())]
+
+
 def _wrapped_env_state(env) -> dict[str, Any]:
     layers = [
-        {name: copy.deepcopy(getattr(layer, name)) for name in WRAPPER_FIELDS.get(type(layer).__name__, ())}
-        for layer in _wrapper_chain(env)[:-1]
+        {name: copy.deepcopy(getattr(layer, name)) for name in _wrapper_fields(layer)} for layer in _wrapper_chain(env)[:-1]
     ]
     return {"wrappers": layers, "env": env.unwrapped.get_state()}
 
