@@ -39,8 +39,8 @@ class RMP2Policy(ActorCriticPolicy):
     spec the env publishes on its observation space, so ``PPO("RMP2Policy", env)`` needs no
     ``policy_kwargs`` on any registered robot's env; ``graph`` names one of the robot's
     configurations, ``graph_class`` replaces the robot's graph. Trained parameters: the graph's
-    (by default the learned residual of the goal RMP) and a state-independent log standard deviation. The value
-    function is a separate MLP on the flattened observation. Orthogonal initialisation, if on,
+    (by default the goal RMP's learned residual) and a state-independent log standard deviation.
+    The value function is a separate MLP on the flattened observation. Orthogonal initialisation, if on,
     touches the value function only: the RMP networks keep their own initialisation.
 
     :param observation_space: a flat ``Box``.

@@ -45,8 +45,8 @@ def reaching_env_ids() -> list[str]:
 
 def check_reaching_env(env_id: str, env_kwargs: dict[str, Any], policy: str, graph: str | None) -> None:
     """``--env`` can train: a registered reaching env that ``env_kwargs`` can make, whose robot
-    has ``graph`` for RMP2Policy (None: the robot's default); for the neural net also any env with a Box action space (trained
-    unevaluated, as docs/training.md says). Makes the env once (and closes it)."""
+    has ``graph`` for RMP2Policy (None: the robot's default); for the neural net also any env with
+    a Box action space (trained unevaluated, as docs/training.md says). Makes the env once (and closes it)."""
     import gymnasium as gym
 
     from sb3_rmp2.envs import registered_env_id

@@ -3,10 +3,10 @@
 The return of a reaching episode is mostly a function of where the robot is relative to its goal
 and to its obstacles; the raw observation gives absolute positions (an arm's: joint angles, from
 which the end effector's position is a trigonometric sum), from which a tanh MLP has to learn
-differences, norms and forward kinematics. A robot's relative features are a module of its own, named in its registry entry
-(``Robot.relative_value_features``: the point robot's and the planar arm's are in their modules)
-and hand it those directly. The actor (the RMP² graph)
-is untouched: these features only change the value fit and through it the advantage estimates
+differences, norms and forward kinematics. A robot's relative features hand it those directly:
+a module of the robot's own, named in its registry entry (``Robot.relative_value_features``; the
+point robot's and the planar arm's are in their modules). The actor (the RMP² graph) is
+untouched: these features only change the value fit and through it the advantage estimates
 (docs/learning.md, section 3: the fit and the return improved, the measured gradient
 signal-to-noise did not change; docs/results.md for the arm).
 """

@@ -79,13 +79,12 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
     every rollout, ``"forward"`` from there). Whether the graph compiles is ``compile_solve``'s
     choice: with ``None``, once the eager solves have taken ``compile_after_seconds`` in all, the
     graph switches to the ``"forward"`` backend under ``torch.compile`` (each grad mode compiles on
-    its next call). This is the ski-rental
-    rule: a run pays at most about the compile time in eager solves before compiling, so a short
-    run (the main job) never compiles and a long one pays the compile once and then runs at
-    compiled speed; in hindsight it costs at most about twice the better of "never compile" and
-    "compile at once". Only forward passes are timed (in this process's CPU time, so other
-    processes' load does not count), so backward passes make the switch come
-    later, not earlier. Where no C++ compiler is found (Inductor needs one on CPU) it never
+    its next call). This is the ski-rental rule: a run pays at most about the compile time in
+    eager solves before compiling, so a short run pays no compile and a long one pays it once and
+    then runs at compiled speed; in hindsight it costs at most about twice the better of "never
+    compile" and "compile at once". (The 30-iteration main job sits near the threshold and
+    compiled in most CI runs, docs/policies.md.) Only forward passes are timed, in this process's
+    CPU time, so backward passes make the switch come later, not earlier. Where no C++ compiler is found (Inductor needs one on CPU) it never
     compiles. ``compile_solve=True`` compiles from the first call, ``False`` never. The compiled
     and eager paths agree to round-off (tests/test_compiled_solve.py); derivatives of any order
     stay exact: a backward pass that will be differentiated again (``create_graph=True``, NPG's
