@@ -178,16 +178,20 @@ class RMP2Policy(ActorCriticPolicy):
         return data
 
 
+DEFAULT_GRAPH_OF_0_2_0 = "paper"
+"""What 0.2.0 built for every robot when no graph was named (its records do not say)."""
+
+
 def saved_configuration(record: Any) -> str | None:
     """The named configuration a saved graph's settings record (``RMPGraph.get_extra_state``) was
-    built as: recorded since 0.3.0; a 0.2.0 record without it was its robot's default then,
-    ``"paper"``; None for anything else (a graph_class of the user's, no record)."""
+    built as: recorded since 0.3.0; a 0.2.0 record without it was :data:`DEFAULT_GRAPH_OF_0_2_0`;
+    None for anything else (a graph_class of the user's, no record)."""
     if not isinstance(record, dict) or not isinstance(record.get("modules"), dict):
         return None
     settings = record["modules"].get("", {}).get("settings", {})
     if "configuration" in settings:
         return settings["configuration"]
-    return "paper" if record.get("version") == "0.2.0" else None
+    return DEFAULT_GRAPH_OF_0_2_0 if record.get("version") == "0.2.0" else None
 
 
 def resolve_graph(

@@ -80,9 +80,6 @@ def main(argv: list[str] | None = None) -> list[float]:
             progress_bar=False,
         )
         label = f"{args.algorithm}-{args.policy} on {args.env}, {args.iterations} iterations each"
-        print(f"{args.runs} runs of {label}, one process")
-        print("| run | RSS after it (MB) | growth over run 1 |")
-        print("|---|---|---|")
         if args.per_iteration:  # one long run's training loop (no evaluation), RSS per iteration
             from sb3_rmp2.training import make_env, make_model
 
@@ -93,6 +90,9 @@ def main(argv: list[str] | None = None) -> list[float]:
             make_model(config, 0, env, Path(out)).learn(config.total_timesteps, callback=rss_per_iteration_callback())
             env.close()
             return [resident_megabytes()]
+        print(f"{args.runs} runs of {label}, one process")
+        print("| run | RSS after it (MB) | growth over run 1 |")
+        print("|---|---|---|")
         for seed in range(args.runs):
             train_run(config, seed)
             gc.collect()

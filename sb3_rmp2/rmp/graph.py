@@ -84,8 +84,9 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
     then runs at compiled speed; in hindsight it costs at most about twice the better of "never
     compile" and "compile at once". (The 30-iteration main job sits near the threshold and
     compiled in most CI runs, docs/policies.md.) Only forward passes are timed, in this process's
-    CPU time, so backward passes make the switch come later, not earlier. Where no C++ compiler is found (Inductor needs one on CPU) it never
-    compiles. ``compile_solve=True`` compiles from the first call, ``False`` never. The compiled
+    CPU time, so backward passes make the switch come later, not earlier. Where no C++ compiler
+    is found (Inductor needs one on CPU) it never compiles. ``compile_solve=True`` compiles from
+    the first call, ``False`` never. The compiled
     and eager paths agree to round-off (tests/test_compiled_solve.py); derivatives of any order
     stay exact: a backward pass that will be differentiated again (``create_graph=True``, NPG's
     Fisher-vector products, TRPO) recomputes the solve eagerly
