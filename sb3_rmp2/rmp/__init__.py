@@ -12,6 +12,7 @@ from sb3_rmp2.rmp.rmpflow import RMPNode, rmpflow
 from sb3_rmp2.rmp.rmps import (
     CollisionBarrier,
     Damping,
+    DetourAttractor,
     GoalAttractor,
     LearnedGoalRMP,
     MaskedRMP,
@@ -25,6 +26,7 @@ __all__ = [
     "BACKENDS",
     "CollisionBarrier",
     "Damping",
+    "DetourAttractor",
     "GoalAttractor",
     "LearnedGoalRMP",
     "MaskedRMP",

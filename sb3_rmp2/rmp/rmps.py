@@ -15,6 +15,7 @@ import torch
 from torch import nn
 
 from sb3_rmp2.rmp.contract import LeafRMP
+from sb3_rmp2.rmp.detour import detour_goal
 from sb3_rmp2.rmp.taskmaps import distance_to_circles
 
 __all__ = [
@@ -239,6 +240,35 @@ class GoalAttractor(nn.Module):
         return lambda y, yd: self(y - goal, yd)
 
 
+class DetourAttractor(GoalAttractor):
+    """RMPflow's :class:`GoalAttractor` pulling towards :func:`~sb3_rmp2.rmp.detour.detour_goal`
+    instead of the goal: where obstacles nearer than the goal hide it, towards the nearer edge of
+    what they hide, so a robot is led around a pocket between two obstacles instead of into it.
+
+    Bound to a scene (:meth:`bind_scene`) it detours; bound to a goal alone (:meth:`bind`) it is
+    the plain attractor. The metric is the attractor's (``w I``, positive definite); the barriers
+    are unchanged.
+
+    :param margin: clearance (m) added to every obstacle's radius when the edge is found.
+    :param kwargs: arguments of :class:`GoalAttractor`.
+    """
+
+    def __init__(self, margin: float = 0.15, **kwargs) -> None:
+        if not margin >= 0:
+            raise ValueError(f"margin must be a clearance >= 0 (m), got {margin!r}")
+        super().__init__(**kwargs)
+        self.margin = margin
+
+    def target(self, x: torch.Tensor, goal: torch.Tensor, centers: torch.Tensor, radii: torch.Tensor, active: torch.Tensor) -> torch.Tensor:
+        """Where it pulls ``(B, 2)`` from ``x``: :func:`~sb3_rmp2.rmp.detour.detour_goal`."""
+        return detour_goal(x, goal, centers, radii, active, self.margin)
+
+    def bind_scene(self, goal: torch.Tensor, centers: torch.Tensor, radii: torch.Tensor, active: torch.Tensor) -> LeafRMP:
+        """The leaf RMP on the position for goals ``(B, 2)`` among obstacles (``centers (B, K, 2)``,
+        ``radii``, ``active (B, K)``)."""
+        return lambda x, xd: self(x - self.target(x, goal, centers, radii, active), xd)
+
+
 def _mlp(in_features: int, hidden_sizes: Sequence[int], out_features: int, activation: type[nn.Module]) -> nn.Sequential:
     layers: list[nn.Module] = []
     width = in_features
@@ -419,17 +449,32 @@ class ResidualGoalRMP(LearnedGoalRMP):
     larger obstacles out of distribution that held the robot on their surface, where the prior
     slides around them (docs/learning.md, section 4).
 
+    With ``detour_margin`` set the prior is a :class:`DetourAttractor`: bound to a scene it pulls
+    past the obstacles that hide the goal (the learned nets still read the offset to the goal
+    itself).
+
     :param prior_kwargs: arguments of the :class:`GoalAttractor` prior (e.g. ``gain``).
     :param yield_within: clearance (m, > 0) from which the learned part acts fully, or ``None``.
+    :param detour_margin: the :class:`DetourAttractor` prior's ``margin`` (m, >= 0), or ``None``
+        for the plain attractor.
     :param kwargs: arguments of :class:`LearnedGoalRMP` (defaults here: ``inputs="offset"``,
         ``output_scale=0.1``).
     """
 
-    def __init__(self, prior_kwargs: dict | None = None, yield_within: float | None = None, **kwargs) -> None:
+    def __init__(
+        self,
+        prior_kwargs: dict | None = None,
+        yield_within: float | None = None,
+        detour_margin: float | None = None,
+        **kwargs,
+    ) -> None:
         if yield_within is not None and not yield_within > 0:
             raise ValueError(f"yield_within must be a clearance > 0 (m) or None, got {yield_within!r}")
         super().__init__(**{"inputs": "offset", "output_scale": 0.1, **kwargs})
-        self.prior = GoalAttractor(**(prior_kwargs or {}))
+        if detour_margin is None:
+            self.prior = GoalAttractor(**(prior_kwargs or {}))
+        else:
+            self.prior = DetourAttractor(margin=detour_margin, **(prior_kwargs or {}))
         self.yield_within = yield_within
 
     def forward(
@@ -439,15 +484,17 @@ class ResidualGoalRMP(LearnedGoalRMP):
         goal: torch.Tensor | None = None,
         extra: torch.Tensor | None = None,
         learned_weight: torch.Tensor | None = None,
+        prior_goal: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """:param x: ``(B, m)``. :param xd: ``(B, m)``. :param goal: ``(B, m)``. :param extra: see
         :meth:`metric_and_acceleration`. :param learned_weight: ``s (B, 1)`` in ``[0, 1]``, or ``None``
-        for 1. :return: ``M (B, m, m)``, ``f (B, m)``."""
+        for 1. :param prior_goal: where the prior pulls ``(B, m)`` (a detour), or ``None`` for
+        ``goal``. :return: ``M (B, m, m)``, ``f (B, m)``."""
         learned_metric, residual = self.metric_and_acceleration(x, xd, goal, extra)
         if learned_weight is not None:
             learned_metric = learned_weight.unsqueeze(2) * learned_metric
             residual = learned_weight * residual
-        prior_metric, prior_force = self.prior(x - goal, xd)
+        prior_metric, prior_force = self.prior(x - (goal if prior_goal is None else prior_goal), xd)
         prior_acceleration = prior_force / prior_metric.diagonal(dim1=1, dim2=2)  # M_p = w I
         metric = prior_metric + learned_metric
         return metric, torch.einsum("bmn,bn->bm", metric, prior_acceleration + residual)
@@ -473,7 +520,17 @@ class ResidualGoalRMP(LearnedGoalRMP):
         """The leaf RMP on the position ``x`` for goals ``(B, m)`` among obstacles (``centers
         (B, K, m)``, ``radii (B, K)``, ``active (B, K)`` bool); with ``yield_within``, the learned
         part yields near them."""
-        return lambda x, xd: self(x, xd, goal, None, self.learned_weight(x, centers, radii, active))
+        return lambda x, xd: self(
+            x, xd, goal, None, self.learned_weight(x, centers, radii, active), self.prior_goal(x, goal, centers, radii, active)
+        )
+
+    def prior_goal(
+        self, x: torch.Tensor, goal: torch.Tensor, centers: torch.Tensor, radii: torch.Tensor, active: torch.Tensor
+    ) -> torch.Tensor | None:
+        """Where the prior pulls from ``x (B, m)`` among obstacles: the detour (``detour_margin``
+        set), else ``None`` (the goal)."""
+        target = getattr(self.prior, "target", None)
+        return None if target is None else target(x, goal, centers, radii, active)
 
 
 class ObstacleAwareResidualGoalRMP(ResidualGoalRMP):
@@ -524,7 +581,7 @@ class ObstacleAwareResidualGoalRMP(ResidualGoalRMP):
             clearance = distance_to_circles(x, centers, radii)  # once, for the features and the yield
             features = self._features_of(centers - x.unsqueeze(1), clearance, active)
             weight = None if self.yield_within is None else self._weight_of(clearance, active)
-            return self(x, xd, goal, features, weight)
+            return self(x, xd, goal, features, weight, self.prior_goal(x, goal, centers, radii, active))
 
         return leaf
 

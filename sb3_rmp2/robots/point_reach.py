@@ -22,6 +22,7 @@ from sb3_rmp2.robots.registry import Robot, register_robot
 
 __all__ = [
     "BARRIER_LAYOUTS",
+    "DETOUR_MARGIN",
     "FAST_POLICY_BARRIER",
     "POINT_REACH_GRAPHS",
     "RESIDUAL_YIELD_WITHIN",
@@ -100,6 +101,11 @@ RESIDUAL_YIELD_WITHIN = 1.0
 onto the out-of-distribution obstacles' surfaces, where the prior slides around them. 1 m against
 0.5 m (obstacles touched) and 2 m (no better), on validation tasks (docs/learning.md, section 4)."""
 
+DETOUR_MARGIN = 0.15
+"""Clearance (m) by which the detouring prior's edge direction passes an obstacle
+(:class:`DetourAttractor`'s ``margin``): chosen among 0–0.8 m on validation tasks (docs/learning.md,
+section 7); 0.5 m and more led robots wide of goals near obstacles."""
+
 POINT_REACH_GRAPHS: dict[str, dict] = {
     "paper": {},
     "learned": dict(
@@ -115,6 +121,23 @@ POINT_REACH_GRAPHS: dict[str, dict] = {
     "attractor": dict(
         goal_rmp="attractor",
         goal_rmp_kwargs=TUNED_ATTRACTOR,
+        barrier_kwargs=FAST_POLICY_BARRIER,
+        damping_kwargs=dict(mass=1.0),
+    ),
+    "detour": dict(
+        goal_rmp="residual",
+        goal_rmp_kwargs=dict(
+            max_acceleration=50.0,
+            prior_kwargs=TUNED_ATTRACTOR,
+            yield_within=RESIDUAL_YIELD_WITHIN,
+            detour_margin=DETOUR_MARGIN,
+        ),
+        barrier_kwargs=FAST_POLICY_BARRIER,
+        damping_kwargs=dict(mass=1.0),
+    ),
+    "detour_attractor": dict(
+        goal_rmp="detour_attractor",
+        goal_rmp_kwargs=dict(TUNED_ATTRACTOR, margin=DETOUR_MARGIN),
         barrier_kwargs=FAST_POLICY_BARRIER,
         damping_kwargs=dict(mass=1.0),
     ),

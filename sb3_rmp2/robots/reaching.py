@@ -19,6 +19,7 @@ from sb3_rmp2.rmp.graph import RMPGraph
 from sb3_rmp2.rmp.rmps import (
     CollisionBarrier,
     Damping,
+    DetourAttractor,
     GoalAttractor,
     LearnedGoalRMP,
     ObstacleAwareResidualGoalRMP,
@@ -39,6 +40,7 @@ GOAL_RMPS: dict[str, type[nn.Module]] = {
     "attractor": GoalAttractor,
     "residual": ResidualGoalRMP,
     "obstacle_residual": ObstacleAwareResidualGoalRMP,
+    "detour_attractor": DetourAttractor,
 }
 """The goal RMPs a graph accepts by name."""
 
