@@ -50,8 +50,13 @@ def robot_of(env_id: str):
 
 
 def learned_graphs(env_id: str) -> list[str]:
-    """The robot's named graphs that have weights to initialise at random (all but the attractor alone)."""
-    return [name for name in robot_of(env_id).graphs if name != "attractor"]
+    """The robot's named graphs that have weights to initialise at random (not the attractors alone)."""
+    robot, spec = robot_of(env_id), gym.make(env_id).unwrapped.task_spec
+    return [name for name in robot.graphs if any(True for _ in robot.make_graph(spec, name).parameters())]
+
+
+def test_learned_graphs_leaves_out_only_the_graphs_without_weights():
+    assert learned_graphs("sb3_rmp2/PointReach-v0") == ["paper", "learned", "residual", "detour"]
 
 
 def test_every_shipped_env_is_in_the_suite():

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import torch
 
+from sb3_rmp2.rmp.taskmaps import safe_norm
+
 __all__ = ["detour_goal"]
 
 
@@ -46,17 +48,19 @@ def detour_goal(
         least this far off its surface (until the robot is nearer than that).
     :return: ``(B, 2)``.
     """
+    # Norms and roots with finite gradients at 0: the policy's gradients pass through here.
     to_goal = goal - x
-    goal_distance = to_goal.norm(dim=1)
-    tiny = torch.finfo(x.dtype).tiny
-    heading = to_goal / goal_distance.clamp(min=tiny).unsqueeze(1)  # (B, 2)
+    goal_distance = safe_norm(to_goal, dim=1)
+    heading = to_goal / goal_distance.unsqueeze(1)  # (B, 2)
     to_center = centers - x.unsqueeze(1)  # (B, K, 2)
-    center_distance = to_center.norm(dim=2).clamp(min=tiny)
+    center_distance = safe_norm(to_center, dim=2)
     along = (to_center * heading.unsqueeze(1)).sum(dim=2)
     across = heading[:, 0:1] * to_center[:, :, 1] - heading[:, 1:2] * to_center[:, :, 0]
     bearing = torch.atan2(across, along)  # (B, K), 0 = towards the goal, counter-clockwise positive
     reach = radii + margin
-    half_width = torch.asin((reach / center_distance).clamp(max=1.0))
+    # asin(reach / distance), pi / 2 from inside the grown circle on (the tangent's angle).
+    tangent_length = (center_distance**2 - reach**2).clamp(min=torch.finfo(x.dtype).tiny).sqrt()
+    half_width = torch.atan2(reach, tangent_length)
     # An obstacle hides the goal only if it is nearer than the goal is.
     nearer = (center_distance - reach) < goal_distance.unsqueeze(1)
     hides = active & nearer & (radii > 0)
