@@ -184,3 +184,23 @@ def test_fk_libraries_benchmark_prints_our_error_against_pybullet(capsys):
     assert errors["KinematicTree (ours)"] < 1e-6 and "| KinematicTree (ours) |" in output
     assert "pytorch_kinematics |" not in output
     assert "torch.compile(fullgraph=True): yes" in output
+
+
+def test_compare_seeds_counts_wins_seed_by_seed_and_gives_the_sign_test(tmp_path, capsys):
+    from sb3_rmp2.bench import compare_seeds
+
+    assert compare_seeds.sign_test(8, 0) == 1 / 256
+    assert compare_seeds.sign_test(6, 2) == (28 + 8 + 1) / 256
+    assert compare_seeds.sign_test(0, 0) == 1.0
+    header = "configuration,seed,eval_ood_success,eval_ood_return\n"
+    new, old = tmp_path / "new.csv", tmp_path / "old.csv"
+    new.write_text(header + "".join(f"npg-rmp2,{s},{0.99 if s else 0.9},-80\n" for s in range(8)))
+    old.write_text(header + "".join(f"npg-rmp2,{s},0.92,-80\n" for s in range(9)))
+    compare_seeds.main([str(new), str(old), "--metrics", "eval_ood_success", "eval_ood_return"])
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[1].split() == ["eval_ood_success", "7", "0", "1", f"{9 / 256:.4f}"]  # seed 0 lost, seed 8 not in both
+    assert lines[2].split() == ["eval_ood_return", "0", "8", "0", "1.0000"]
+    compare_seeds.main([str(new), "--against", "0.95", "--metrics", "eval_ood_success"])
+    assert capsys.readouterr().out.splitlines()[1].split()[1:4] == ["7", "0", "1"]
+    with pytest.raises(SystemExit):
+        compare_seeds.main([str(new)])
