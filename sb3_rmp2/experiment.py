@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from sb3_rmp2.executors import RunTask, run_tasks
+from sb3_rmp2.per_seed import training_returns, write_per_seed_csv
 from sb3_rmp2.run_directory import RunDirectoryError, run_directory
 from sb3_rmp2.run_inputs import check_reaching_env
 from sb3_rmp2.training import (
@@ -46,39 +47,7 @@ RUN_INDEPENDENT_FIELDS = ("seeds", "workers", "resume", "overwrite", "progress_b
 
 
 def final_training_return(directory: Path) -> float:
-    from sb3_rmp2.plots import read_progress
-
-    return float(read_progress(directory)["rollout/ep_rew_mean"][-1])
-
-
-def write_per_seed_csv(all_summaries: dict[str, list[dict[str, Any]]], path: Path) -> None:
-    """One row per run: final training return, training collisions, evaluation, wall time.
-
-    ``all_summaries`` maps a configuration to its runs' ``summary.json`` contents.
-    """
-    rows = []
-    for name, summaries in all_summaries.items():
-        for summary in summaries:
-            row = dict(
-                configuration=name,
-                seed=summary["seed"],
-                final_training_return=final_training_return(Path(summary["directory"])),
-                training_collided_episodes=summary["training_collided_episodes"],
-                training_episodes=summary["training_episodes"],
-            )
-            for variant, result in summary.get("evaluation", {}).items():
-                row |= {
-                    f"eval_{variant}_return": result["mean_return"],
-                    f"eval_{variant}_success": result["success_rate"],
-                    f"eval_{variant}_collided": result["collision_rate"],
-                    f"eval_{variant}_final_distance": result["final_distance"],
-                }
-            rows.append(row | {"wall_seconds": summary["wall_seconds"]})
-    columns = list(rows[0])
-    lines = [",".join(columns)] + [
-        ",".join(f"{row[c]:.6g}" if isinstance(row[c], float) else str(row[c]) for c in columns) for row in rows
-    ]
-    Path(path).write_text("\n".join(lines) + "\n")
+    return training_returns(directory)["final_training_return"]
 
 
 def summary_row(config: TrainConfig, summaries: list[dict[str, Any]]) -> dict[str, float]:

@@ -18,6 +18,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
+from sb3_rmp2.per_seed import saved_summaries, write_per_seed_csv
 from sb3_rmp2.process_memory import release_free_memory
 from sb3_rmp2.run_config import (
     ALGORITHMS,
@@ -246,7 +247,8 @@ def check_can_train(config: TrainConfig) -> None:
 
 
 def train_command(config: TrainConfig) -> list[dict[str, Any]]:
-    """Train every seed of ``config`` (in ``config.workers`` processes), print and return the summaries.
+    """Train every seed of ``config`` (in ``config.workers`` processes), print and return the summaries,
+    and write ``per_seed.csv`` (:mod:`sb3_rmp2.per_seed`) into ``config.out``.
 
     Checked before any run starts: see :func:`check_can_train`.
     """
@@ -257,4 +259,6 @@ def train_command(config: TrainConfig) -> list[dict[str, Any]]:
         with ProcessPoolExecutor(min(config.workers, len(config.seeds))) as pool:
             summaries = list(pool.map(train_run, [config] * len(config.seeds), config.seeds))
     print_summaries(config, summaries)
+    # Every finished seed of this configuration in the folder, also those of earlier commands.
+    write_per_seed_csv({config.name: saved_summaries(config.out, config.name)}, Path(config.out) / "per_seed.csv")
     return summaries

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import pytest
@@ -62,14 +63,17 @@ def test_the_target_moves_continuously_as_the_line_clears():
     radius, margin = 1.0, 0.1
     offsets = torch.linspace(0.0, 1.5, 301).tolist()
     bearings = [bearing_of(target((0.0, 0.0), (6.0, 0.0), [(3.0, y, radius)], margin)) for y in offsets]
-    assert max(abs(b - a) for a, b in zip(bearings, bearings[1:], strict=False)) < 0.02
+    assert max(abs(b - a) for a, b in itertools.pairwise(bearings)) < 0.02
     assert bearings[-1] == 0.0
 
 
 def test_placeholder_slots_hide_nothing():
     centers, radii, _ = scene((3.0, 0.0, 1.0))
     aim = detour_goal(
-        torch.zeros(1, 2, dtype=torch.float64), torch.tensor([[6.0, 0.0]], dtype=torch.float64), centers, radii,
+        torch.zeros(1, 2, dtype=torch.float64),
+        torch.tensor([[6.0, 0.0]], dtype=torch.float64),
+        centers,
+        radii,
         torch.zeros(1, 1, dtype=torch.bool),
     )
     assert torch.equal(aim, torch.tensor([[6.0, 0.0]], dtype=torch.float64))

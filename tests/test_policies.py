@@ -184,7 +184,8 @@ def test_the_registry_picks_each_robots_graph_and_named_configuration():
     assert PPO("RMP2Policy", two_links, n_steps=8, batch_size=8).policy.graph.spec.n_links == 2
     residual = PPO("RMP2Policy", ENV_ID, policy_kwargs=dict(graph="residual"), **SMALL[PPO])
     assert type(residual.policy.graph.goal_rmp).__name__ == "ResidualGoalRMP"
-    with pytest.raises(ValueError, match=r"graph must be one of \['attractor', 'detour', 'detour_attractor', 'learned', 'paper', 'residual'\]"):
+    names = r"\['attractor', 'detour', 'detour_attractor', 'learned', 'paper', 'residual'\]"
+    with pytest.raises(ValueError, match=rf"graph must be one of {names}"):
         PPO("RMP2Policy", ENV_ID, policy_kwargs=dict(graph="fast"), **SMALL[PPO])
 
 

@@ -36,7 +36,10 @@ def refused(argv, capsys) -> str:
         (["--env", "CartPole-v1", "--policy", "nn"], "--env CartPole-v1 has a Discrete action space"),
         (["--env", "NoSuchEnv-v0"], "--env NoSuchEnv-v0 is not a registered Gymnasium id"),
         (["--env", "sb3_rmp2/PlanarArmReach-v0", "--graph", "learned"], "--graph must be one of"),
-        (["--graph", "no-such-graph"], "--graph must be one of ['attractor', 'detour', 'detour_attractor', 'learned', 'paper', 'residual'] for"),
+        (
+            ["--graph", "no-such-graph"],
+            "--graph must be one of ['attractor', 'detour', 'detour_attractor', 'learned', 'paper', 'residual'] for",
+        ),
         (["--env-kwargs", '{"no_such_option": 1}'], '--env-kwargs {"no_such_option": 1} cannot make'),
     ],
 )

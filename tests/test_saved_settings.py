@@ -151,7 +151,7 @@ def test_a_model_saved_with_the_default_graph_keeps_it_when_the_default_changes(
     loading builds that one, not today's default."""
     env = gym.make(ENV_ID)
     model = PPO("RMP2Policy", env, n_steps=64, batch_size=64, seed=0)
-    assert model.policy.graph.configuration == point_robot().default_graph == "residual"
+    assert model.policy.graph.configuration == point_robot().default_graph == "detour"
     model.save(tmp_path / "model.zip")
     observations = np.stack([env.reset(seed=seed)[0] for seed in range(8)])
     before, _ = model.predict(observations, deterministic=True)

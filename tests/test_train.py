@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import os
 import sys
@@ -35,6 +36,18 @@ def test_tiny_run_writes_model_logs_and_plots(tmp_path):
     assert "rollout/collision_episode_rate" in progress and "train/kl" in progress
     evaluation = json.loads((directory / "evaluation.json").read_text())
     assert set(evaluation) == {"train", "ood"} and evaluation["train"]["episodes"] == 4
+
+
+def test_train_writes_per_seed_csv_with_every_finished_seed_in_the_folder(tmp_path):
+    cli.main(["train", "--iterations", "1", "--seeds", "1", "--out", str(tmp_path), *TINY])
+    cli.main(["train", "--iterations", "1", "--seeds", "0", "--out", str(tmp_path), *TINY])
+    with open(tmp_path / "per_seed.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert [(row["configuration"], row["seed"]) for row in rows] == [("npg-rmp2", "0"), ("npg-rmp2", "1")]
+    keys = ("final_training_return", "last_10_median_training_return", "best_training_return")
+    returns = [float(rows[0][key]) for key in keys]
+    assert returns[0] == returns[1] == returns[2]  # one iteration: all three are its return
+    assert {"eval_train_success", "eval_ood_success", "training_collided_episodes", "wall_seconds"} <= set(rows[0])
 
 
 def test_evaluate_a_saved_model(tmp_path):

@@ -259,7 +259,9 @@ class DetourAttractor(GoalAttractor):
         super().__init__(**kwargs)
         self.margin = margin
 
-    def target(self, x: torch.Tensor, goal: torch.Tensor, centers: torch.Tensor, radii: torch.Tensor, active: torch.Tensor) -> torch.Tensor:
+    def target(
+        self, x: torch.Tensor, goal: torch.Tensor, centers: torch.Tensor, radii: torch.Tensor, active: torch.Tensor
+    ) -> torch.Tensor:
         """Where it pulls ``(B, 2)`` from ``x``: :func:`~sb3_rmp2.rmp.detour.detour_goal`."""
         return detour_goal(x, goal, centers, radii, active, self.margin)
 

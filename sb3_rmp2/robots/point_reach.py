@@ -154,7 +154,11 @@ the action bound) that yields to the prior within :data:`RESIDUAL_YIELD_WITHIN` 
 with :data:`FAST_POLICY_BARRIER` and damping of mass 1: a fast prior collided
 in 6 of 400 out-of-distribution episodes with the paper's barrier and damping (chattering between
 overlapping obstacles at 0.1 s steps), none with these (docs/learning.md). ``"attractor"``: the
-same graph without learning."""
+same graph without learning. ``"detour"`` (the robot's default graph): the residual on a
+:class:`DetourAttractor` prior, which pulls past the obstacles that hide the goal instead of into
+the pocket between them (:data:`DETOUR_MARGIN`; out of distribution 91.5 % of goals reached by the
+tuned attractor, 99.1 % by this prior alone, docs/learning.md, section 7); ``"detour_attractor"``:
+that prior without learning."""
 
 
 class PointReachGraph(ReachingGraph):
@@ -166,7 +170,8 @@ class PointReachGraph(ReachingGraph):
     :class:`sb3_rmp2.envs.spec.PointReachSpec`.
 
     :param spec: the env's observation layout and action scale.
-    :param goal_rmp: ``"learned"``, ``"residual"``, ``"attractor"``, a goal RMP class or instance (:func:`make_goal_rmp`).
+    :param goal_rmp: ``"learned"``, ``"residual"``, ``"attractor"``, ``"detour_attractor"``, a goal RMP class or
+        instance (:func:`make_goal_rmp`).
     :param goal_rmp_kwargs: arguments of :class:`LearnedGoalRMP` or :class:`GoalAttractor`.
     :param barrier_kwargs: arguments of :class:`CollisionBarrier`.
     :param damping_kwargs: arguments of :class:`Damping`.
@@ -237,7 +242,7 @@ register_robot(
         PointReachSpec,
         PointReachGraph,
         POINT_REACH_GRAPHS,
-        default_graph="residual",
+        default_graph="detour",
         relative_value_features=RelativeValueFeatures,
     )
 )
