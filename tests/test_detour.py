@@ -58,6 +58,17 @@ def test_two_overlapping_obstacles_are_passed_as_one():
         assert abs(bearing_of(aim) - bearing_of((cx, cy))) >= math.asin(r / math.hypot(cx, cy)) - 1e-12
 
 
+def test_the_edge_on_the_side_of_motion_is_kept():
+    """An obstacle a little left of the line: at rest the right edge is nearer the goal's direction;
+    moving to the left the robot keeps the left edge (choosing by the goal's direction alone made a
+    robot heading at the centre zigzag between the edges into the obstacle)."""
+    centers, radii, active = scene((3.0, 0.1, 1.0))
+    x, goal = torch.zeros(1, 2, dtype=torch.float64), torch.tensor([[6.0, 0.0]], dtype=torch.float64)
+    for velocity, side in (((0.0, 0.0), -1.0), ((2.0, 0.5), 1.0), ((2.0, -0.5), -1.0), ((0.0, 0.05), -1.0)):
+        aim = detour_goal(x, goal, centers, radii, active, 0.1, torch.tensor([velocity], dtype=torch.float64))[0]
+        assert math.copysign(1.0, bearing_of(aim)) == side, velocity  # (0, 0.05): below MOVING_SPEED, at rest
+
+
 def test_the_target_moves_continuously_as_the_line_clears():
     # The obstacle slides off the line: the target's bearing goes to 0 without a jump.
     radius, margin = 1.0, 0.1
@@ -124,6 +135,8 @@ def test_gradients_are_finite_on_a_grown_surface_and_at_the_goal(dtype):
     # x exactly on the grown circle (distance = radius + margin) and x at the goal.
     for x0, goal in (((1.85, 0.0), (6.0, 0.0)), ((6.0, 0.0), (6.0, 0.0))):
         x = torch.tensor([x0], dtype=dtype, requires_grad=True)
+        xd = torch.zeros(1, 2, dtype=dtype, requires_grad=True)  # at rest
         centers, radii, active = scene((3.0, 0.0, 1.0), dtype=dtype)
-        detour_goal(x, torch.tensor([goal], dtype=dtype), centers, radii, active, 0.15).sum().backward()
+        detour_goal(x, torch.tensor([goal], dtype=dtype), centers, radii, active, 0.15, xd).sum().backward()
         assert torch.isfinite(x.grad).all()
+        assert xd.grad is None  # the velocity only picks the edge

@@ -18,7 +18,10 @@ import torch
 
 from sb3_rmp2.rmp.taskmaps import safe_norm
 
-__all__ = ["detour_goal"]
+__all__ = ["MOVING_SPEED", "detour_goal"]
+
+MOVING_SPEED = 0.1
+"""Speed (m/s) from which :func:`detour_goal` keeps the edge on the robot's side of motion."""
 
 
 def _rotate(vector: torch.Tensor, angle: torch.Tensor) -> torch.Tensor:
@@ -35,9 +38,15 @@ def detour_goal(
     radii: torch.Tensor,
     active: torch.Tensor,
     margin: float = 0.3,
+    velocity: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """The target of a detouring attractor: ``goal``, or a point at the goal's distance past the
     edge of the obstacles that hide it.
+
+    Which edge: the one nearer the robot's direction of motion (with ``velocity``; at rest, or
+    without it, the one nearer the goal's direction). By the goal's direction alone, a robot
+    heading at an obstacle's centre chose the other edge each step it crossed the line and zigzagged
+    into the obstacle; by its motion, the side it has begun to turn to is kept.
 
     :param x: positions ``(B, 2)``.
     :param goal: ``(B, 2)``.
@@ -46,6 +55,7 @@ def detour_goal(
     :param active: ``(B, K)`` bool (placeholder slots hide nothing).
     :param margin: clearance (m) added to every radius: the edge direction passes each obstacle at
         least this far off its surface (until the robot is nearer than that).
+    :param velocity: the robot's velocities ``(B, 2)``, or ``None``.
     :return: ``(B, 2)``.
     """
     # Norms and roots with finite gradients at 0: the policy's gradients pass through here.
@@ -71,5 +81,14 @@ def detour_goal(
         overlaps = hides & (low <= union_high.unsqueeze(1)) & (high >= union_low.unsqueeze(1))
         union_low = torch.minimum(union_low, torch.where(overlaps, low, union_low.unsqueeze(1)).amin(dim=1))
         union_high = torch.maximum(union_high, torch.where(overlaps, high, union_high.unsqueeze(1)).amax(dim=1))
-    turn = torch.where(union_high < -union_low, union_high, union_low)
+    reference = torch.zeros_like(goal_distance)  # the goal's direction
+    if velocity is not None:
+        moving = ((velocity * velocity).sum(dim=1) > MOVING_SPEED**2).unsqueeze(1)
+        # At rest the goal's direction (atan2(0, 0) is never evaluated). The reference only picks an
+        # edge, by a comparison: no gradient flows through it.
+        direction = torch.where(moving, velocity, heading)
+        reference = torch.atan2(
+            heading[:, 0] * direction[:, 1] - heading[:, 1] * direction[:, 0], (heading * direction).sum(dim=1)
+        )
+    turn = torch.where((union_high - reference).abs() < (union_low - reference).abs(), union_high, union_low)
     return x + goal_distance.unsqueeze(1) * _rotate(heading, turn)

@@ -260,15 +260,21 @@ class DetourAttractor(GoalAttractor):
         self.margin = margin
 
     def target(
-        self, x: torch.Tensor, goal: torch.Tensor, centers: torch.Tensor, radii: torch.Tensor, active: torch.Tensor
+        self,
+        x: torch.Tensor,
+        goal: torch.Tensor,
+        centers: torch.Tensor,
+        radii: torch.Tensor,
+        active: torch.Tensor,
+        xd: torch.Tensor | None = None,
     ) -> torch.Tensor:
-        """Where it pulls ``(B, 2)`` from ``x``: :func:`~sb3_rmp2.rmp.detour.detour_goal`."""
-        return detour_goal(x, goal, centers, radii, active, self.margin)
+        """Where it pulls ``(B, 2)`` from ``x`` moving at ``xd``: :func:`~sb3_rmp2.rmp.detour.detour_goal`."""
+        return detour_goal(x, goal, centers, radii, active, self.margin, xd)
 
     def bind_scene(self, goal: torch.Tensor, centers: torch.Tensor, radii: torch.Tensor, active: torch.Tensor) -> LeafRMP:
         """The leaf RMP on the position for goals ``(B, 2)`` among obstacles (``centers (B, K, 2)``,
         ``radii``, ``active (B, K)``)."""
-        return lambda x, xd: self(x - self.target(x, goal, centers, radii, active), xd)
+        return lambda x, xd: self(x - self.target(x, goal, centers, radii, active, xd), xd)
 
 
 def _mlp(in_features: int, hidden_sizes: Sequence[int], out_features: int, activation: type[nn.Module]) -> nn.Sequential:
@@ -523,16 +529,27 @@ class ResidualGoalRMP(LearnedGoalRMP):
         (B, K, m)``, ``radii (B, K)``, ``active (B, K)`` bool); with ``yield_within``, the learned
         part yields near them."""
         return lambda x, xd: self(
-            x, xd, goal, None, self.learned_weight(x, centers, radii, active), self.prior_goal(x, goal, centers, radii, active)
+            x,
+            xd,
+            goal,
+            None,
+            self.learned_weight(x, centers, radii, active),
+            self.prior_goal(x, goal, centers, radii, active, xd),
         )
 
     def prior_goal(
-        self, x: torch.Tensor, goal: torch.Tensor, centers: torch.Tensor, radii: torch.Tensor, active: torch.Tensor
+        self,
+        x: torch.Tensor,
+        goal: torch.Tensor,
+        centers: torch.Tensor,
+        radii: torch.Tensor,
+        active: torch.Tensor,
+        xd: torch.Tensor | None = None,
     ) -> torch.Tensor | None:
-        """Where the prior pulls from ``x (B, m)`` among obstacles: the detour (``detour_margin``
-        set), else ``None`` (the goal)."""
+        """Where the prior pulls from ``x (B, m)`` moving at ``xd`` among obstacles: the detour
+        (``detour_margin`` set), else ``None`` (the goal)."""
         target = getattr(self.prior, "target", None)
-        return None if target is None else target(x, goal, centers, radii, active)
+        return None if target is None else target(x, goal, centers, radii, active, xd)
 
 
 class ObstacleAwareResidualGoalRMP(ResidualGoalRMP):
@@ -583,7 +600,7 @@ class ObstacleAwareResidualGoalRMP(ResidualGoalRMP):
             clearance = distance_to_circles(x, centers, radii)  # once, for the features and the yield
             features = self._features_of(centers - x.unsqueeze(1), clearance, active)
             weight = None if self.yield_within is None else self._weight_of(clearance, active)
-            return self(x, xd, goal, features, weight, self.prior_goal(x, goal, centers, radii, active))
+            return self(x, xd, goal, features, weight, self.prior_goal(x, goal, centers, radii, active, xd))
 
         return leaf
 
