@@ -21,14 +21,19 @@ __all__ = ["saved_summaries", "training_returns", "write_per_seed_csv"]
 
 
 def training_returns(directory: Path) -> dict[str, float]:
-    """The run's training return (``rollout/ep_rew_mean``): final, median of the last 10 iterations, best."""
+    """The run's training return (``rollout/ep_rew_mean``) over the iterations that logged one (SB3
+    logs none before an episode ends): the last, the median of the last 10, the best; NaN if none did."""
     from sb3_rmp2.plots import read_progress
 
-    returns = np.asarray(read_progress(directory)["rollout/ep_rew_mean"], dtype=float)
+    returns = np.asarray(read_progress(directory).get("rollout/ep_rew_mean", []), dtype=float)
+    returns = returns[np.isfinite(returns)]
+    if len(returns) == 0:
+        nan = float("nan")
+        return dict(final_training_return=nan, last_10_median_training_return=nan, best_training_return=nan)
     return dict(
         final_training_return=float(returns[-1]),
         last_10_median_training_return=float(np.median(returns[-10:])),
-        best_training_return=float(np.nanmax(returns)),
+        best_training_return=float(returns.max()),
     )
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import os
 import sys
 
@@ -401,3 +402,14 @@ def test_graph_and_algorithm_kwargs_reach_the_model_and_plot_metrics_draws_them(
     assert model.gradient_snr_chunks == 4
     out = cli.main(["plot", str(tmp_path), "--metrics", "train/kl", "train/gradient_snr", "train/std"])
     assert out == tmp_path / "diagnostics.png" and out.stat().st_size > 1000
+
+
+def test_per_seed_returns_are_nan_when_no_episode_ended(tmp_path):
+    from sb3_rmp2.per_seed import training_returns
+
+    (tmp_path / "progress.csv").write_text("time/total_timesteps,rollout/ep_rew_mean\n1,\n2,-30\n3,\n")
+    assert training_returns(tmp_path) == dict(
+        final_training_return=-30.0, last_10_median_training_return=-30.0, best_training_return=-30.0
+    )
+    (tmp_path / "progress.csv").write_text("time/total_timesteps\n1\n")
+    assert all(math.isnan(v) for v in training_returns(tmp_path).values())
