@@ -239,11 +239,25 @@ class GoalAttractor(nn.Module):
         (the offset's Jacobian is the identity, so the same leaf on ``y``)."""
         return lambda y, yd: self(y - goal, yd)
 
+    def target(
+        self,
+        x: torch.Tensor,
+        goal: torch.Tensor,
+        centers: torch.Tensor,
+        radii: torch.Tensor,
+        active: torch.Tensor,
+        xd: torch.Tensor | None = None,
+    ) -> torch.Tensor:
+        """Where it pulls from ``x (B, m)`` moving at ``xd`` among obstacles (``centers (B, K, m)``,
+        ``radii``, ``active (B, K)``): the goal ``(B, m)`` itself (a :class:`DetourAttractor` moves it)."""
+        return goal
+
 
 class DetourAttractor(GoalAttractor):
     """RMPflow's :class:`GoalAttractor` pulling towards :func:`~sb3_rmp2.rmp.detour.detour_goal`
-    instead of the goal: where obstacles nearer than the goal hide it, towards the nearer edge of
-    what they hide, so a robot is led around a pocket between two obstacles instead of into it.
+    instead of the goal: where obstacles nearer than the goal hide it, towards the edge of what
+    they hide on the side the robot is moving to, so a robot is led around a pocket between two
+    obstacles instead of into it.
 
     Bound to a scene (:meth:`bind_scene`) it detours; bound to a goal alone (:meth:`bind`) it is
     the plain attractor. The metric is the attractor's (``w I``, positive definite); the barriers
@@ -259,15 +273,7 @@ class DetourAttractor(GoalAttractor):
         super().__init__(**kwargs)
         self.margin = margin
 
-    def target(
-        self,
-        x: torch.Tensor,
-        goal: torch.Tensor,
-        centers: torch.Tensor,
-        radii: torch.Tensor,
-        active: torch.Tensor,
-        xd: torch.Tensor | None = None,
-    ) -> torch.Tensor:
+    def target(self, x, goal, centers, radii, active, xd=None) -> torch.Tensor:
         """Where it pulls ``(B, 2)`` from ``x`` moving at ``xd``: :func:`~sb3_rmp2.rmp.detour.detour_goal`."""
         return detour_goal(x, goal, centers, radii, active, self.margin, xd)
 
@@ -496,8 +502,8 @@ class ResidualGoalRMP(LearnedGoalRMP):
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """:param x: ``(B, m)``. :param xd: ``(B, m)``. :param goal: ``(B, m)``. :param extra: see
         :meth:`metric_and_acceleration`. :param learned_weight: ``s (B, 1)`` in ``[0, 1]``, or ``None``
-        for 1. :param prior_goal: where the prior pulls ``(B, m)`` (a detour), or ``None`` for
-        ``goal``. :return: ``M (B, m, m)``, ``f (B, m)``."""
+        for 1. :param prior_goal: where the prior pulls ``(B, m)`` (its ``target``: a detour), or
+        ``None`` for ``goal``. :return: ``M (B, m, m)``, ``f (B, m)``."""
         learned_metric, residual = self.metric_and_acceleration(x, xd, goal, extra)
         if learned_weight is not None:
             learned_metric = learned_weight.unsqueeze(2) * learned_metric
@@ -534,22 +540,8 @@ class ResidualGoalRMP(LearnedGoalRMP):
             goal,
             None,
             self.learned_weight(x, centers, radii, active),
-            self.prior_goal(x, goal, centers, radii, active, xd),
+            self.prior.target(x, goal, centers, radii, active, xd),
         )
-
-    def prior_goal(
-        self,
-        x: torch.Tensor,
-        goal: torch.Tensor,
-        centers: torch.Tensor,
-        radii: torch.Tensor,
-        active: torch.Tensor,
-        xd: torch.Tensor | None = None,
-    ) -> torch.Tensor | None:
-        """Where the prior pulls from ``x (B, m)`` moving at ``xd`` among obstacles: the detour
-        (``detour_margin`` set), else ``None`` (the goal)."""
-        target = getattr(self.prior, "target", None)
-        return None if target is None else target(x, goal, centers, radii, active, xd)
 
 
 class ObstacleAwareResidualGoalRMP(ResidualGoalRMP):
@@ -600,7 +592,7 @@ class ObstacleAwareResidualGoalRMP(ResidualGoalRMP):
             clearance = distance_to_circles(x, centers, radii)  # once, for the features and the yield
             features = self._features_of(centers - x.unsqueeze(1), clearance, active)
             weight = None if self.yield_within is None else self._weight_of(clearance, active)
-            return self(x, xd, goal, features, weight, self.prior_goal(x, goal, centers, radii, active, xd))
+            return self(x, xd, goal, features, weight, self.prior.target(x, goal, centers, radii, active, xd))
 
         return leaf
 
