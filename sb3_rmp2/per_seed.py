@@ -41,7 +41,7 @@ def saved_summaries(out: Path, name: str) -> list[dict[str, Any]]:
     """The ``summary.json`` of every finished run of configuration ``name`` under ``out``, by seed
     (so seeds trained by separate commands into one folder are all in it)."""
     summaries = [json.loads(path.read_text()) for path in Path(out).glob(f"{name}-seed*/summary.json")]
-    return sorted((s for s in summaries if s.get("name", name) == name), key=lambda s: s["seed"])
+    return sorted(summaries, key=lambda summary: summary["seed"])
 
 
 def write_per_seed_csv(all_summaries: dict[str, list[dict[str, Any]]], path: Path) -> None:

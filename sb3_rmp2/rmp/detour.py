@@ -37,7 +37,7 @@ def detour_goal(
     centers: torch.Tensor,
     radii: torch.Tensor,
     active: torch.Tensor,
-    margin: float = 0.3,
+    margin: float = 0.15,
     velocity: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """The target of a detouring attractor: ``goal``, or a point at the goal's distance past the

@@ -156,9 +156,9 @@ in 6 of 400 out-of-distribution episodes with the paper's barrier and damping (c
 overlapping obstacles at 0.1 s steps), none with these (docs/learning.md). ``"attractor"``: the
 same graph without learning. ``"detour"`` (the robot's default graph): the residual on a
 :class:`DetourAttractor` prior, which pulls past the obstacles that hide the goal instead of into
-the pocket between them (:data:`DETOUR_MARGIN`; out of distribution 91.5 % of goals reached by the
-tuned attractor, 99.1 % by this prior alone, docs/learning.md, section 7); ``"detour_attractor"``:
-that prior without learning."""
+the pocket between them (:data:`DETOUR_MARGIN`; on the out-of-distribution test tasks 91.5 % of
+goals reached by the tuned attractor, 100 % by this prior alone, docs/learning.md, section 7);
+``"detour_attractor"``: that prior without learning."""
 
 
 class PointReachGraph(ReachingGraph):
