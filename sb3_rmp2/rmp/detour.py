@@ -5,10 +5,12 @@ on the line to the goal: a local minimum of the goal attractor and the barriers,
 reading ``x - g`` and ``xd`` cannot see (docs/learning.md, section 6). :func:`detour_goal` moves
 the attractor's target instead: seen from the robot, every obstacle nearer than the goal hides an
 interval of directions (widened by a clearance margin); where the goal's direction lies in the
-union of those intervals, the target turns to the union's nearer edge, at the goal's distance. A
-pocket between two obstacles is one interval, so its edge leads around both; a clear line leaves
-the goal where it is, and the target moves continuously as the line clears (the edge meets the
-goal's direction there). The barriers are untouched: the detour only chooses where the goal
+union of those intervals, the target turns to an edge of the union (the one on the robot's side
+of motion), at the goal's distance. A pocket between two obstacles is one interval, so its edge
+leads around both; a clear line leaves the goal where it is. Choosing by the goal's direction
+(no velocity), the target moves continuously as the line clears (the nearer edge meets the goal's
+direction there); by the motion, it can jump once, from the far edge, as the line clears on the
+other side. The barriers are untouched: the detour only chooses where the goal
 attractor pulls (:class:`sb3_rmp2.rmp.rmps.DetourAttractor`, and the residual on it).
 """
 
