@@ -16,6 +16,8 @@ from sb3_rmp2.envs.spec import PlanarArmSpec
 from sb3_rmp2.rmp.contract import GoalRMP, LeafRMP, TaskMap, bind_goal_rmp
 from sb3_rmp2.rmp.rmps import CollisionBarrier, Damping, MaskedRMP, VelocityCap
 from sb3_rmp2.rmp.taskmaps import distance_to_circles
+from sb3_rmp2.robots.planar_arm_kinematics import planar_arm_joint_positions, planar_arm_link_points
+from sb3_rmp2.robots.planar_arm_route import JointRouteAttractor
 from sb3_rmp2.robots.reaching import ReachingGraph, goal_features, obstacle_features
 from sb3_rmp2.robots.registry import Robot, register_robot
 
@@ -28,38 +30,6 @@ __all__ = [
     "planar_arm_joint_positions",
     "planar_arm_link_points",
 ]
-
-
-def planar_arm_joint_positions(q: torch.Tensor, link_lengths: torch.Tensor) -> torch.Tensor:
-    """Forward kinematics of a planar serial arm with revolute joints, base at the origin.
-
-    :param q: joint angles ``(B, n)``, each relative to the previous link.
-    :param link_lengths: ``(n,)``.
-    :return: positions of the base, every joint and the end effector, ``(B, n + 1, 2)``.
-    """
-    angles = torch.cumsum(q, dim=1)
-    # The lengths enter as a function of q (with a zero derivative): a constant multiplied with
-    # forward-mode duals made torch.compile's trace fail ("more than one element of the
-    # written-to tensor refers to a single memory location", torch 2.13, as a bare (n,) tensor
-    # and as one expanded to the batch, each in one grad mode). Values are unchanged.
-    lengths = angles * 0 + link_lengths
-    steps = torch.stack((lengths * torch.cos(angles), lengths * torch.sin(angles)), dim=-1)  # (B, n, 2)
-    base = torch.zeros_like(steps[:, :1])
-    return torch.cat((base, torch.cumsum(steps, dim=1)), dim=1)
-
-
-def planar_arm_link_points(joint_positions: torch.Tensor, fractions: torch.Tensor) -> torch.Tensor:
-    """Control points along each link, interpolated between its two joints.
-
-    :param joint_positions: ``(B, n + 1, 2)`` from :func:`planar_arm_joint_positions`.
-    :param fractions: ``(P,)`` positions along a link, 0 at its start and 1 at its end.
-    :return: ``(B, n * P, 2)``, link by link.
-    """
-    start = joint_positions[:, :-1].unsqueeze(2)  # (B, n, 1, 2)
-    end = joint_positions[:, 1:].unsqueeze(2)
-    weights = (end - start)[..., :1] * 0 + fractions.view(1, 1, -1, 1)  # a function of q: see above
-    points = start + weights * (end - start)  # (B, n, P, 2)
-    return points.reshape(points.shape[0], -1, 2)
 
 
 ARM_TUNED_ATTRACTOR = dict(gain=3.0, alpha=20.0, eta=10.0, w_u=100.0, w_l=100.0)
@@ -76,10 +46,13 @@ PLANAR_ARM_GRAPHS: dict[str, dict] = {
     "paper": {},
     "residual": dict(goal_rmp="residual", goal_rmp_kwargs=dict(prior_kwargs=ARM_TUNED_ATTRACTOR)),
     "attractor": dict(goal_rmp="attractor", goal_rmp_kwargs=ARM_TUNED_ATTRACTOR),
+    "route": dict(goal_rmp="residual", goal_rmp_kwargs=dict(prior_kwargs=ARM_TUNED_ATTRACTOR), joint_route=True),
+    "route_attractor": dict(goal_rmp="attractor", goal_rmp_kwargs=ARM_TUNED_ATTRACTOR, joint_route=True),
 }
 """``PlanarArmGraph`` arguments by name: the paper-style learned goal RMP at the end effector, a
 learned residual on :data:`ARM_TUNED_ATTRACTOR`, or that attractor alone (barriers, damping and
-velocity cap as in :class:`PlanarArmGraph`)."""
+velocity cap as in :class:`PlanarArmGraph`); ``"route"`` and ``"route_attractor"``: the residual and
+the attractor with a :class:`JointRouteAttractor` beside them (issue 33)."""
 
 
 def planar_arm_graph(
@@ -94,6 +67,7 @@ def planar_arm_graph(
     fractions: torch.Tensor,
     velocity_cap: VelocityCap | None = None,
     barrier_margin: float = 0.0,
+    joint_route: JointRouteAttractor | None = None,
 ) -> tuple[TaskMap, list[LeafRMP]]:
     """Task map and leaf RMPs of a planar N-link arm reaching among circular obstacles.
 
@@ -101,14 +75,18 @@ def planar_arm_graph(
     end-effector leaf and every control point. Leaves: the goal RMP on the end effector, one
     barrier leaf on the distances of all ``N * P`` control points to all ``K`` obstacles (each
     obstacle grown by ``barrier_margin``), damping in joint space, and optionally a velocity cap
-    in joint space.
+    and a joint-space route (three links only) in joint space.
 
     :param link_lengths: ``(N,)``. :param goal: ``(B, 2)``. :param centers: ``(B, K, 2)``.
     :param radii: ``(B, K)``. :param active: ``(B, K)`` bool.
     :param fractions: ``(P,)`` control-point positions along each link.
     :param velocity_cap: a joint-space leaf such as :class:`VelocityCap`, or ``None``.
     :param barrier_margin: added to every radius the barriers see, see :func:`control_point_margin`.
+    :param joint_route: a :class:`JointRouteAttractor`, or ``None``.
     """
+    joint_leaves = [] if velocity_cap is None else [velocity_cap]
+    if joint_route is not None:
+        joint_leaves.append(joint_route.bind_scene(goal, centers, radii, active, link_lengths))
     point_active = active.unsqueeze(1).expand(-1, len(link_lengths) * len(fractions), -1).reshape(active.shape[0], -1)
     grown = radii + barrier_margin
 
@@ -116,11 +94,10 @@ def planar_arm_graph(
         joints = planar_arm_joint_positions(q, link_lengths)
         points = planar_arm_link_points(joints, fractions)
         distances = distance_to_circles(points, centers, grown)  # (B, N * P, K)
-        outputs = [joints[:, -1], distances.reshape(q.shape[0], -1), q]
-        return outputs if velocity_cap is None else [*outputs, q]
+        return [joints[:, -1], distances.reshape(q.shape[0], -1), q, *[q] * len(joint_leaves)]
 
     leaves = [bind_goal_rmp(goal_rmp, goal, centers, radii, active), MaskedRMP(barrier, point_active), damping]
-    return task_map, leaves if velocity_cap is None else [*leaves, velocity_cap]
+    return task_map, [*leaves, *joint_leaves]
 
 
 def control_point_margin(fractions: tuple[float, ...], link_length: float) -> float:
@@ -143,7 +120,8 @@ class PlanarArmGraph(ReachingGraph):
     Leaves (:func:`planar_arm_graph`): the goal RMP at the end effector (learned by default), a
     barrier on the distance of every control point to every obstacle (radii grown by
     :func:`control_point_margin`, so the barrier protects the whole link, not only its control
-    points), damping and a :class:`VelocityCap` at the env's joint speed limit in joint space.
+    points), damping and a :class:`VelocityCap` at the env's joint speed limit in joint space, and
+    optionally a :class:`JointRouteAttractor` (the ``"route"`` graphs).
 
     :param spec: the env's :class:`sb3_rmp2.envs.planar_arm.PlanarArmSpec`.
     :param fractions: control points along each link (0 = its joint, 1 = its end; must include 1).
@@ -154,6 +132,8 @@ class PlanarArmGraph(ReachingGraph):
     :param barrier_margin: added to the radii the barriers see; ``None``: :func:`control_point_margin`.
     :param velocity_cap: include the :class:`VelocityCap` leaf.
     :param velocity_cap_kwargs: its arguments (``max_speed`` defaults to the spec's ``max_joint_speed``).
+    :param joint_route: include the :class:`JointRouteAttractor` leaf (a three-link arm only).
+    :param joint_route_kwargs: its arguments.
     :param solver_options: ``backend``, ``max_action``, ``compile_solve``, ``solve_in_float64``,
         ``compile_after_seconds`` of :class:`RMPGraph`.
     """
@@ -171,6 +151,8 @@ class PlanarArmGraph(ReachingGraph):
         barrier_margin: float | None = None,
         velocity_cap: bool = True,
         velocity_cap_kwargs: dict | None = None,
+        joint_route: bool = False,
+        joint_route_kwargs: dict | None = None,
         **solver_options: Any,
     ) -> None:
         spec = PlanarArmSpec() if spec is None else spec
@@ -182,6 +164,9 @@ class PlanarArmGraph(ReachingGraph):
         self.velocity_cap = None
         if velocity_cap:
             self.velocity_cap = VelocityCap(**{"max_speed": spec.max_joint_speed, **(velocity_cap_kwargs or {})})
+        if joint_route and spec.n_links != 3:
+            raise ValueError(f"joint_route needs a three-link arm (n_links=3), got n_links={spec.n_links}")
+        self.joint_route = JointRouteAttractor(**(joint_route_kwargs or {})) if joint_route else None
         # Buffers (not saved): they follow the policy's .to(device / dtype), built once, not per call.
         self.register_buffer("link_lengths", torch.full((spec.n_links,), spec.link_length), persistent=False)
         self.register_buffer("fractions", torch.tensor(tuple(fractions)), persistent=False)
@@ -200,6 +185,7 @@ class PlanarArmGraph(ReachingGraph):
             self.fractions.to(observation.dtype),
             self.velocity_cap,
             self.barrier_margin,
+            self.joint_route,
         )
         return c.q, c.qd, task_map, leaves
 

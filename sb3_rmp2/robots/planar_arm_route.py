@@ -1,0 +1,185 @@
+"""A joint-space route for the planar three-link arm: where its links must pass an obstacle on the other side.
+
+Most of the arm's failures are not about speed (docs/learning.md, section 8): the end effector's
+straight line to the goal is clear, but the links between here and the goal configuration are not,
+and the attractor at the end effector plus the barriers on the links slide the arm along an
+obstacle for the whole episode. :class:`JointRouteAttractor` is a joint-space leaf that pulls
+towards a goal configuration the arm can reach on a straight, collision-free line in joint space:
+
+1. **Goal configurations.** For ``orientations`` directions ``phi`` of the last link, the wrist
+   lies at ``g - l_3 (cos phi, sin phi)``; the first two links reach it elbow-up and elbow-down
+   (closed-form two-link inverse kinematics). Those out of reach, or whose links come nearer than
+   ``margin`` to an obstacle, are dropped.
+2. **Routes.** From the current configuration to each, the straight line in joint space with every
+   joint turning the short way round (angles wrap), and again with the base joint turning the long
+   way round. A route is clear when the links keep ``margin`` from every obstacle at ``samples``
+   points along it.
+3. **Pull.** The shortest clear route (in summed joint angle) sets the attractor's offset; where no
+   route is clear the leaf is switched off (metric and force zero), which leaves the prior as it was.
+
+The route is chosen again at every call from the current state, under ``no_grad`` (the choice
+itself is not differentiated, as the detour's target, :mod:`sb3_rmp2.rmp.detour`); the offset's
+derivative with respect to ``q`` is the identity. The leaf's metric is ``weight * I`` or 0: positive
+semi-definite and bounded, so the barriers keep the arm out of the obstacles as before.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+from sb3_rmp2.rmp.rmps import GoalAttractor
+from sb3_rmp2.rmp.taskmaps import distance_to_circles
+from sb3_rmp2.robots.planar_arm_kinematics import planar_arm_joint_positions, planar_arm_link_points
+
+__all__ = ["JointRouteAttractor", "straight_joint_route", "three_link_goal_configurations", "wrap_angles"]
+
+# Cost that marks a route as blocked: far above any route's length (3 joints, at most 2 pi + pi + pi).
+_BLOCKED = 1e6
+
+
+def wrap_angles(angles: torch.Tensor) -> torch.Tensor:
+    """Angles wrapped to ``[-pi, pi)``, as the arm's env keeps them."""
+    return torch.remainder(angles + math.pi, 2 * math.pi) - math.pi
+
+
+def three_link_goal_configurations(
+    goal: torch.Tensor, link_lengths: torch.Tensor, orientations: int
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Joint angles that put a three-link arm's end effector on ``goal``, for a ring of last-link directions.
+
+    :param goal: ``(B, 2)``. :param link_lengths: ``(3,)``. :param orientations: directions of the
+        last link, evenly spaced over the circle.
+    :return: configurations ``(B, 2 * orientations, 3)`` (wrapped; elbow-up ones first) and
+        ``(B, 2 * orientations)`` bool, True where the wrist is within the first two links' reach.
+    """
+    l1, l2, l3 = link_lengths.to(goal.dtype).unbind()
+    phi = torch.arange(orientations, dtype=goal.dtype, device=goal.device) * (2 * math.pi / orientations)
+    wrist = goal.unsqueeze(1) - l3 * torch.stack((torch.cos(phi), torch.sin(phi)), dim=-1)  # (B, O, 2)
+    cos_elbow = ((wrist * wrist).sum(-1) - l1 * l1 - l2 * l2) / (2 * l1 * l2)
+    reachable = cos_elbow.abs() <= 1.0
+    cos_elbow = cos_elbow.clamp(-1.0, 1.0)
+    configurations = []
+    for sign in (1.0, -1.0):
+        elbow = sign * torch.acos(cos_elbow)
+        shoulder = torch.atan2(wrist[..., 1], wrist[..., 0]) - torch.atan2(l2 * torch.sin(elbow), l1 + l2 * torch.cos(elbow))
+        configurations.append(wrap_angles(torch.stack((shoulder, elbow, phi - shoulder - elbow), dim=-1)))
+    return torch.cat(configurations, dim=1), torch.cat((reachable, reachable), dim=1)
+
+
+def _clearances(
+    configurations: torch.Tensor, link_lengths: torch.Tensor, fractions: torch.Tensor, centers, radii, active
+) -> torch.Tensor:
+    """Smallest clearance of the links' points to the active obstacles: ``(B, C, 3)`` -> ``(B, C)``."""
+    batch, count, joints = configurations.shape
+    flat = configurations.reshape(batch * count, joints)
+    points = planar_arm_link_points(planar_arm_joint_positions(flat, link_lengths), fractions)  # (B C, P, 2)
+    distances = distance_to_circles(
+        points, centers.repeat_interleave(count, dim=0), radii.repeat_interleave(count, dim=0)
+    )  # (B C, P, K)
+    free = torch.full_like(distances, math.inf)
+    distances = torch.where(active.repeat_interleave(count, dim=0).unsqueeze(1), distances, free)
+    return distances.amin(dim=(1, 2)).reshape(batch, count)
+
+
+def straight_joint_route(
+    q: torch.Tensor,
+    goal: torch.Tensor,
+    centers: torch.Tensor,
+    radii: torch.Tensor,
+    active: torch.Tensor,
+    link_lengths: torch.Tensor,
+    margin: float = 0.07,
+    orientations: int = 36,
+    samples: int = 8,
+    points_per_link: int = 3,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The shortest straight joint-space route to a goal configuration whose links stay ``margin`` clear.
+
+    :param q: ``(B, 3)`` joint angles. :param goal: ``(B, 2)``. :param centers: ``(B, K, 2)``.
+    :param radii: ``(B, K)``. :param active: ``(B, K)`` bool. :param link_lengths: ``(3,)``.
+    :param margin: clearance in metres the links keep along the route and at its end.
+    :param orientations: last-link directions tried (see :func:`three_link_goal_configurations`).
+    :param samples: configurations checked along each route (its start excluded, its end included).
+    :param points_per_link: points checked on each link, evenly spaced, its end included.
+    :return: the route's joint offset ``(B, 3)`` (zero where none is clear) and ``(B,)`` bool, True
+        where a route is clear.
+    """
+    dtype, device = q.dtype, q.device
+    lengths = link_lengths.to(dtype)
+    fractions = torch.arange(1, points_per_link + 1, dtype=dtype, device=device) / points_per_link
+    targets, reachable = three_link_goal_configurations(goal, lengths, orientations)
+    short_way = wrap_angles(targets - q.unsqueeze(1))  # (B, C, 3)
+    long_way = short_way.clone()
+    long_way[..., 0] -= torch.sign(short_way[..., 0]) * 2 * math.pi
+    offsets = torch.cat((short_way, long_way), dim=1)  # (B, 2C, 3)
+    scene = (lengths, fractions, centers, radii, active)
+    steps = torch.arange(1, samples + 1, dtype=dtype, device=device) / samples
+    along = q[:, None, None] + steps.view(1, 1, -1, 1) * offsets.unsqueeze(2)  # (B, 2C, S, 3)
+    batch, routes = offsets.shape[:2]
+    path_clear = _clearances(along.reshape(batch, routes * samples, 3), *scene).reshape(batch, routes, samples)
+    # The last sample is the route's end, so a clear route ends in a clear goal configuration.
+    clear = torch.cat((reachable, reachable), dim=1) & (path_clear.amin(dim=-1) >= margin)
+    cost = offsets.abs().sum(dim=-1) + torch.where(clear, 0.0, _BLOCKED)
+    best = cost.argmin(dim=1)
+    found = clear.any(dim=1)
+    offset = offsets[torch.arange(batch, device=device), best]
+    return torch.where(found.unsqueeze(1), offset, torch.zeros_like(offset)), found
+
+
+class JointRouteAttractor(nn.Module):
+    """A joint-space attractor along :func:`straight_joint_route` (a leaf on ``q``; no weights).
+
+    :class:`GoalAttractor` ``(w_u = w_l = weight, alpha, eta, gain)`` on the offset ``q - (q + route)``;
+    zero where no route is clear. Defaults chosen on validation tasks (docs/learning.md, section 8).
+
+    :param weight: its metric, ``weight * I`` (the end-effector attractor's 100 weighs about
+        ``100 * 0.25^2`` per joint).
+    :param gain: pull at saturation (rad/s²). :param alpha: saturation rate. :param eta: damping.
+    :param margin: clearance the route keeps (metres). :param orientations: last-link directions
+        tried. :param samples: configurations checked along a route. :param points_per_link:
+        points checked on each link.
+    """
+
+    def __init__(
+        self,
+        weight: float = 10.0,
+        gain: float = 3.0,
+        alpha: float = 5.0,
+        eta: float = 2.0,
+        margin: float = 0.07,
+        orientations: int = 36,
+        samples: int = 8,
+        points_per_link: int = 3,
+    ) -> None:
+        super().__init__()
+        for name, value in (("orientations", orientations), ("samples", samples), ("points_per_link", points_per_link)):
+            if not isinstance(value, int) or value < 1:
+                raise ValueError(f"JointRouteAttractor needs {name} to be an int >= 1, got {value!r}")
+        if not margin >= 0:
+            raise ValueError(f"JointRouteAttractor needs margin >= 0 (metres), got {margin!r}")
+        self.attractor = GoalAttractor(w_u=weight, w_l=weight, alpha=alpha, eta=eta, gain=gain)
+        self.margin, self.orientations, self.samples, self.points_per_link = margin, orientations, samples, points_per_link
+
+    def bind_scene(
+        self, goal: torch.Tensor, centers: torch.Tensor, radii: torch.Tensor, active: torch.Tensor, link_lengths: torch.Tensor
+    ):
+        """The leaf for one batch of tasks: a callable ``(q (B, 3), qd (B, 3)) -> (M (B, 3, 3), f (B, 3))``."""
+        if link_lengths.shape != (3,):
+            shape = tuple(link_lengths.shape)
+            raise ValueError(f"JointRouteAttractor is for three-link arms, got link_lengths of shape {shape}")
+
+        def leaf(q: torch.Tensor, qd: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+            anchor = q.detach()
+            with torch.no_grad():
+                route, found = straight_joint_route(
+                    anchor, goal, centers, radii, active, link_lengths,
+                    self.margin, self.orientations, self.samples, self.points_per_link,
+                )  # fmt: skip
+            metric, force = self.attractor((q - anchor) - route, qd)
+            on = found.to(q.dtype)
+            return metric * on[:, None, None], force * on[:, None]
+
+        return leaf
