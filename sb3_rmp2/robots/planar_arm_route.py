@@ -12,15 +12,20 @@ towards a goal configuration the arm can reach on a straight, collision-free lin
    ``margin`` to an obstacle, are dropped.
 2. **Routes.** From the current configuration to each, the straight line in joint space with every
    joint turning the short way round (angles wrap), and again with the base joint turning the long
-   way round. A route is clear when the links keep ``margin`` from every obstacle at ``samples``
-   points along it.
+   way round. A route is clear when its goal configuration and ``samples`` configurations along it
+   keep the links ``margin`` from every obstacle; the shortest ``candidates`` routes to clear goal
+   configurations are checked along their way (the cost of the check is in its batch size).
 3. **Pull.** The shortest clear route (in summed joint angle) sets the attractor's offset; where no
    route is clear the leaf is switched off (metric and force zero), which leaves the prior as it was.
 
 The route is chosen again at every call from the current state, under ``no_grad`` (the choice
 itself is not differentiated, as the detour's target, :mod:`sb3_rmp2.rmp.detour`); the offset's
-derivative with respect to ``q`` is the identity. The leaf's metric is ``weight * I`` or 0: positive
-semi-definite and bounded, so the barriers keep the arm out of the obstacles as before.
+derivative with respect to ``q`` is the identity. The choice depends on the state and the task
+only, not on any weight, so the leaf keeps the last batch's route and reuses it when called again
+on exactly the same tensors' values (an NPG update evaluates the policy on one batch many times).
+
+The leaf's metric is ``weight * I`` or 0: positive semi-definite and bounded, so the barriers keep
+the arm out of the obstacles as before.
 """
 
 from __future__ import annotations
@@ -95,6 +100,7 @@ def straight_joint_route(
     orientations: int = 36,
     samples: int = 8,
     points_per_link: int = 3,
+    candidates: int = 12,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """The shortest straight joint-space route to a goal configuration whose links stay ``margin`` clear.
 
@@ -104,26 +110,31 @@ def straight_joint_route(
     :param orientations: last-link directions tried (see :func:`three_link_goal_configurations`).
     :param samples: configurations checked along each route (its start excluded, its end included).
     :param points_per_link: points checked on each link, evenly spaced, its end included.
+    :param candidates: routes checked along their way, the shortest to clear goal configurations
+        (of ``4 * orientations``: two goal configurations per direction, each base turn both ways).
     :return: the route's joint offset ``(B, 3)`` (zero where none is clear) and ``(B,)`` bool, True
         where a route is clear.
     """
     dtype, device = q.dtype, q.device
     lengths = link_lengths.to(dtype)
     fractions = torch.arange(1, points_per_link + 1, dtype=dtype, device=device) / points_per_link
+    scene = (lengths, fractions, centers, radii, active)
     targets, reachable = three_link_goal_configurations(goal, lengths, orientations)
+    end_clear = reachable & (_clearances(targets, *scene) >= margin)  # (B, C)
     short_way = wrap_angles(targets - q.unsqueeze(1))  # (B, C, 3)
     long_way = short_way.clone()
     long_way[..., 0] -= torch.sign(short_way[..., 0]) * 2 * math.pi
     offsets = torch.cat((short_way, long_way), dim=1)  # (B, 2C, 3)
-    scene = (lengths, fractions, centers, radii, active)
+    cost = offsets.abs().sum(dim=-1) + torch.where(torch.cat((end_clear, end_clear), dim=1), 0.0, _BLOCKED)
+    # Only the shortest few routes to clear goal configurations are checked along their way.
+    cost, order = cost.topk(min(candidates, cost.shape[1]), dim=1, largest=False)  # (B, k), shortest first
+    batch, k = order.shape
+    offsets = offsets.gather(1, order.unsqueeze(-1).expand(-1, -1, 3))  # (B, k, 3)
     steps = torch.arange(1, samples + 1, dtype=dtype, device=device) / samples
-    along = q[:, None, None] + steps.view(1, 1, -1, 1) * offsets.unsqueeze(2)  # (B, 2C, S, 3)
-    batch, routes = offsets.shape[:2]
-    path_clear = _clearances(along.reshape(batch, routes * samples, 3), *scene).reshape(batch, routes, samples)
-    # The last sample is the route's end, so a clear route ends in a clear goal configuration.
-    clear = torch.cat((reachable, reachable), dim=1) & (path_clear.amin(dim=-1) >= margin)
-    cost = offsets.abs().sum(dim=-1) + torch.where(clear, 0.0, _BLOCKED)
-    best = cost.argmin(dim=1)
+    along = q[:, None, None] + steps.view(1, 1, -1, 1) * offsets.unsqueeze(2)  # (B, k, S, 3)
+    path_clear = _clearances(along.reshape(batch, k * samples, 3), *scene).reshape(batch, k, samples)
+    clear = (cost < _BLOCKED) & (path_clear.amin(dim=-1) >= margin)
+    best = (cost + torch.where(clear, 0.0, _BLOCKED)).argmin(dim=1)
     found = clear.any(dim=1)
     offset = offsets[torch.arange(batch, device=device), best]
     return torch.where(found.unsqueeze(1), offset, torch.zeros_like(offset)), found
@@ -140,7 +151,7 @@ class JointRouteAttractor(nn.Module):
     :param gain: pull at saturation (rad/s²). :param alpha: saturation rate. :param eta: damping.
     :param margin: clearance the route keeps (metres). :param orientations: last-link directions
         tried. :param samples: configurations checked along a route. :param points_per_link:
-        points checked on each link.
+        points checked on each link. :param candidates: routes checked along their way.
     """
 
     def __init__(
@@ -153,15 +164,34 @@ class JointRouteAttractor(nn.Module):
         orientations: int = 36,
         samples: int = 8,
         points_per_link: int = 3,
+        candidates: int = 12,
     ) -> None:
         super().__init__()
-        for name, value in (("orientations", orientations), ("samples", samples), ("points_per_link", points_per_link)):
+        counts = (("orientations", orientations), ("samples", samples), ("points_per_link", points_per_link))
+        for name, value in (*counts, ("candidates", candidates)):
             if not isinstance(value, int) or value < 1:
                 raise ValueError(f"JointRouteAttractor needs {name} to be an int >= 1, got {value!r}")
         if not margin >= 0:
             raise ValueError(f"JointRouteAttractor needs margin >= 0 (metres), got {margin!r}")
         self.attractor = GoalAttractor(w_u=weight, w_l=weight, alpha=alpha, eta=eta, gain=gain)
-        self.margin, self.orientations, self.samples, self.points_per_link = margin, orientations, samples, points_per_link
+        self.margin, self.orientations, self.samples = margin, orientations, samples
+        self.points_per_link, self.candidates = points_per_link, candidates
+        self._last: tuple[tuple[torch.Tensor, ...], tuple[torch.Tensor, torch.Tensor]] | None = None
+
+    def route(self, q, goal, centers, radii, active, link_lengths) -> tuple[torch.Tensor, torch.Tensor]:
+        """:func:`straight_joint_route` with this leaf's settings, reused for the same inputs' values."""
+        inputs = tuple(t.detach() for t in (q, goal, centers, radii, active))
+        if self._last is not None and all(
+            a.shape == b.shape and a.dtype == b.dtype and a.device == b.device and torch.equal(a, b)
+            for a, b in zip(inputs, self._last[0], strict=True)
+        ):
+            return self._last[1]
+        with torch.no_grad():
+            result = straight_joint_route(
+                *inputs, link_lengths, self.margin, self.orientations, self.samples, self.points_per_link, self.candidates
+            )
+        self._last = (tuple(t.clone() for t in inputs), result)
+        return result
 
     def bind_scene(
         self, goal: torch.Tensor, centers: torch.Tensor, radii: torch.Tensor, active: torch.Tensor, link_lengths: torch.Tensor
@@ -173,11 +203,7 @@ class JointRouteAttractor(nn.Module):
 
         def leaf(q: torch.Tensor, qd: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
             anchor = q.detach()
-            with torch.no_grad():
-                route, found = straight_joint_route(
-                    anchor, goal, centers, radii, active, link_lengths,
-                    self.margin, self.orientations, self.samples, self.points_per_link,
-                )  # fmt: skip
+            route, found = self.route(anchor, goal, centers, radii, active, link_lengths)
             metric, force = self.attractor((q - anchor) - route, qd)
             on = found.to(q.dtype)
             return metric * on[:, None, None], force * on[:, None]
