@@ -55,8 +55,10 @@ def test_the_route_keeps_its_margin_from_an_obstacle_in_the_way():
     goal = torch.tensor([[0.0, 0.7]], dtype=torch.float64)
     centers, radii, active = scene([(0.35, 0.35, 0.08)])
     margin = 0.07
-    route, found = straight_joint_route(q, goal, centers, radii, active, LENGTHS, margin=margin, samples=8)
+    # Every route checked along its way (the default checks the 12 shortest, all blocked here).
+    route, found = straight_joint_route(q, goal, centers, radii, active, LENGTHS, margin=margin, candidates=4 * 36)
     assert found.item()
+    assert not straight_joint_route(q, goal, centers, radii, active, LENGTHS, margin=margin)[1].item()
     # Checked independently and densely (the env's segment distances, 200 configurations along it):
     # the route passes at least margin minus what can happen between its 8 checked configurations.
     path = q.numpy() + np.linspace(0.0, 1.0, 201)[:, None] * route.numpy()
