@@ -133,3 +133,18 @@ def test_the_route_graphs_are_the_arms_and_the_prior_alone_has_no_weights():
     assert {"route", "route_attractor"} <= set(robot.graphs)
     assert not list(robot.make_graph(spec, "route_attractor").parameters())
     assert isinstance(robot.make_graph(spec, "route").joint_route, JointRouteAttractor)
+
+
+@pytest.mark.parametrize("initialisation", range(3))
+def test_random_residual_weights_beside_the_route_never_collide(initialisation):
+    """The conformance suite's safety check for the ``"route"`` graph, eager (its 10 x 100 are slow)."""
+    from stable_baselines3 import PPO
+
+    from tests.test_robot_conformance import EPISODES, count_collisions
+
+    torch.manual_seed(initialisation)
+    policy_kwargs = dict(graph="route", graph_kwargs=dict(compile_solve=False))
+    model = PPO("RMP2Policy", "sb3_rmp2/PlanarArmReach-v0", seed=initialisation, policy_kwargs=policy_kwargs)
+    collided, finished = count_collisions(model, "sb3_rmp2/PlanarArmReach-v0", {}, seed=1000 + initialisation)
+    assert finished == EPISODES
+    assert collided == 0, f"{collided} of {EPISODES} episodes collided"

@@ -24,6 +24,7 @@ from sb3_rmp2.robots.registry import Robot, register_robot
 __all__ = [
     "ARM_TUNED_ATTRACTOR",
     "PLANAR_ARM_GRAPHS",
+    "ROUTE_BARRIER",
     "PlanarArmGraph",
     "control_point_margin",
     "planar_arm_graph",
@@ -42,17 +43,30 @@ not safe: with random residual weights 10 of 5,000 episodes collided (the arm at
 limit with saturated actions cannot brake within one 0.1 s step), and the attractor alone 1 of
 200 validation tasks; with gain 3 none of 5,000 and none of 400, at 84 % success (82 % before)."""
 
+ROUTE_BARRIER = dict(lookahead=0.05)
+"""The route graphs' barrier: the paper's, braking half a step (0.05 s) early. The residual trained
+beside the route collided in 7 of 8,000 fresh evaluation episodes with the paper's barrier, with
+its joints at the 1 rad/s limit, and in none with this one; the route prior alone in 1 of 1,500
+validation, test and fresh episodes with it, none without (docs/results.md)."""
+
 PLANAR_ARM_GRAPHS: dict[str, dict] = {
     "paper": {},
     "residual": dict(goal_rmp="residual", goal_rmp_kwargs=dict(prior_kwargs=ARM_TUNED_ATTRACTOR)),
     "attractor": dict(goal_rmp="attractor", goal_rmp_kwargs=ARM_TUNED_ATTRACTOR),
-    "route": dict(goal_rmp="residual", goal_rmp_kwargs=dict(prior_kwargs=ARM_TUNED_ATTRACTOR), joint_route=True),
-    "route_attractor": dict(goal_rmp="attractor", goal_rmp_kwargs=ARM_TUNED_ATTRACTOR, joint_route=True),
+    "route": dict(
+        goal_rmp="residual",
+        goal_rmp_kwargs=dict(prior_kwargs=ARM_TUNED_ATTRACTOR),
+        joint_route=True,
+        barrier_kwargs=ROUTE_BARRIER,
+    ),
+    "route_attractor": dict(
+        goal_rmp="attractor", goal_rmp_kwargs=ARM_TUNED_ATTRACTOR, joint_route=True, barrier_kwargs=ROUTE_BARRIER
+    ),
 }
 """``PlanarArmGraph`` arguments by name: the paper-style learned goal RMP at the end effector, a
 learned residual on :data:`ARM_TUNED_ATTRACTOR`, or that attractor alone (barriers, damping and
 velocity cap as in :class:`PlanarArmGraph`); ``"route"`` and ``"route_attractor"``: the residual and
-the attractor with a :class:`JointRouteAttractor` beside them (issue 33)."""
+the attractor with a :class:`JointRouteAttractor` beside them and :data:`ROUTE_BARRIER` (issue 33)."""
 
 
 def planar_arm_graph(
