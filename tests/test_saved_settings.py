@@ -180,7 +180,11 @@ def test_a_point_reach_model_saved_by_0_2_0_acts_as_it_did_and_says_so_once(load
     assert len(about_version) == 1, [str(w.message) for w in caught]
     assert type(model.policy.graph.goal_rmp).__name__ == "LearnedGoalRMP"
     actions, _ = model.predict(saved["observations"], deterministic=True)
-    np.testing.assert_array_equal(actions, saved["actions"])
+    # To float32 round-off, not bit for bit: the actions were recorded on another machine, and
+    # float32 kernels are not bit-identical across CPUs (on an Intel Xeon @ 2.60GHz they differ
+    # by up to 3.2e-10, with commit dba1a1b's code too, which matched bit for bit on the machine
+    # before). Exact reloads on one machine are tested above.
+    np.testing.assert_allclose(actions, saved["actions"], rtol=1e-5, atol=1e-8)
 
 
 def test_a_panda_model_saved_by_0_2_0_is_refused_saying_why():
