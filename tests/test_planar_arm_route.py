@@ -135,7 +135,7 @@ def test_the_route_graphs_are_the_arms_and_the_prior_alone_has_no_weights():
     assert isinstance(robot.make_graph(spec, "route").joint_route, JointRouteAttractor)
 
 
-@pytest.mark.parametrize("initialisation", range(3))
+@pytest.mark.parametrize("initialisation", range(2))
 def test_random_residual_weights_beside_the_route_never_collide(initialisation):
     """The conformance suite's safety check for the ``"route"`` graph, eager (its 10 x 100 are slow)."""
     from stable_baselines3 import PPO

@@ -156,7 +156,7 @@ def count_collisions(model: PPO, eval_id: str, arguments: dict, seed: int) -> tu
 
 # The arm's route graph searches joint-space routes at every step (~10 s eager for 100 episodes, and
 # the solve then compiles: 190 s for one initialisation on a loaded 2-core machine), so its 10 x 100
-# are in the slow set; tests/test_planar_arm_route.py runs 3 x 100 of it eagerly in CI.
+# are in the slow set; tests/test_planar_arm_route.py runs 2 x 100 of it eagerly in CI.
 SLOW_SAFETY_GRAPHS = {("sb3_rmp2/PlanarArmReach-v0", "route")}
 SAFETY_CASES = [
     pytest.param(eval_id, arguments, graph, marks=[pytest.mark.slow] if (eval_id, graph) in SLOW_SAFETY_GRAPHS else [])
