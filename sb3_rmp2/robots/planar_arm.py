@@ -1,7 +1,8 @@
-"""The planar N-link arm (``sb3_rmp2/PlanarArmReach-v0``): kinematics, task map, leaf RMPs, graph.
+"""The planar N-link arm (``sb3_rmp2/PlanarArmReach-v0``): task map, leaf RMPs, graph, named graphs.
 
-The task map is a DAG: the forward kinematics (:func:`planar_arm_joint_positions`) are computed
-once and shared by the end-effector leaf and every control point on the links.
+The task map is a DAG: the forward kinematics (:func:`planar_arm_joint_positions`, in
+:mod:`sb3_rmp2.robots.planar_arm_kinematics` and exported here) are computed once and shared by
+the end-effector leaf and every control point on the links.
 """
 
 from __future__ import annotations

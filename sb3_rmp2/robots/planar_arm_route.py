@@ -46,7 +46,8 @@ _BLOCKED = 1e6
 
 
 def wrap_angles(angles: torch.Tensor) -> torch.Tensor:
-    """Angles wrapped to ``[-pi, pi)``, as the arm's env keeps them."""
+    """Angles wrapped to ``[-pi, pi)``, as the arm's env keeps them (``sb3_rmp2.envs.planar_arm_core.wrap_angles``
+    is its numpy twin: the envs do not import torch)."""
     return torch.remainder(angles + math.pi, 2 * math.pi) - math.pi
 
 
