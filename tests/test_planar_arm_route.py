@@ -120,7 +120,7 @@ def test_bad_input_is_refused_with_the_argument_named():
     with pytest.raises(ValueError, match="margin"):
         JointRouteAttractor(margin=-0.1)
     with pytest.raises(ValueError, match="three-link"):
-        JointRouteAttractor().bind_scene(*[torch.zeros(1, 2)] * 1, *scene([(0, 0, 0)]), torch.full((4,), 0.2))
+        JointRouteAttractor().bind_scene(torch.zeros(1, 2), *scene([(0, 0, 0)]), torch.full((4,), 0.2))
     with pytest.raises(ValueError, match="n_links"):
         PlanarArmGraph(PlanarArmSpec(n_links=4), joint_route=True)
 
