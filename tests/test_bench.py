@@ -55,6 +55,7 @@ def test_pd_reference_prints_returns_that_improve_with_the_gain(capsys):
         pd_reference.main(["--gains", "1"])
 
 
+@pytest.mark.slow  # two arm trainings and their repeats: 17 s; CI keeps the cheaper benchmark tests
 def test_return_noise_splits_start_state_returns_by_their_source(tmp_path, capsys):
     from sb3_rmp2 import cli
     from sb3_rmp2.bench import return_noise
@@ -125,6 +126,7 @@ def test_point_reach_failures_sorts_failed_episodes_by_where_they_ended(tmp_path
     assert "collided 0 of 8" not in capsys.readouterr().out
 
 
+@pytest.mark.slow  # PyBullet and the Panda graph: 9 s; CI keeps the cheaper benchmark tests
 def test_panda_speed_benchmark_prints_its_table(capsys):
     pytest.importorskip("pybullet")
     from sb3_rmp2.bench import panda_speed
@@ -175,6 +177,7 @@ def test_a_run_hands_its_freed_heap_pages_back(monkeypatch, tmp_path):
     assert trims == [1]
 
 
+@pytest.mark.slow  # three kinematics libraries: 8–35 s; CI keeps the cheaper benchmark tests
 def test_fk_libraries_benchmark_prints_our_error_against_pybullet(capsys):
     pytest.importorskip("pybullet")
     from sb3_rmp2.bench import fk_libraries

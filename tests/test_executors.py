@@ -90,7 +90,9 @@ def flaky_train(task: RunTask) -> RunOutcome:
     return RunOutcome(summary, {"result.txt": f"seed {task.seed}".encode()})
 
 
-@pytest.mark.parametrize("executor", ["process", "ray"])
+# Each Ray test starts a local Ray (6–20 s on 2 cores): CI keeps one of them
+# (test_ray_gives_the_process_executors_per_seed_rows); the others are in the slow set.
+@pytest.mark.parametrize("executor", ["process", pytest.param("ray", marks=pytest.mark.slow)])
 def test_a_run_that_raises_is_retried_once_then_reported(tmp_path, executor, capsys):
     if executor == "ray":
         ray = pytest.importorskip("ray")
@@ -150,6 +152,7 @@ def report_niceness(task) -> int:
     return os.nice(0)
 
 
+@pytest.mark.slow  # a local Ray start; see above
 def test_a_local_ray_runs_the_runs_at_normal_priority(monkeypatch):
     ray = pytest.importorskip("ray")
     from sb3_rmp2.executors import _ray_submitter

@@ -42,7 +42,11 @@ EVALUATION = sorted(
     }
 )
 EPISODES = 100
-INITIALISATIONS = range(10)
+CI_INITIALISATIONS = 3
+"""Random initialisations per safety case that run in CI (~0.6–2 s each, 30 cases); the rest of the
+ten run in the slow set, so CI stays under its 10 minutes and the full check still runs before a
+release (``pytest -m slow``)."""
+INITIALISATIONS = [pytest.param(i, marks=[pytest.mark.slow] if i >= CI_INITIALISATIONS else []) for i in range(10)]
 
 
 def robot_of(env_id: str):
@@ -176,7 +180,11 @@ def test_random_learned_weights_never_collide(eval_id, arguments, graph, initial
 
 
 URDF_SAFETY_CASES = [
-    (env_id, label, graph) for env_id in URDF_ENV_IDS for label in EPISODE_EVALUATION_TASKS[env_id] for graph in ("paper",)
+    # ~4 s each: CI checks the training distribution, the slow set the others too
+    pytest.param(env_id, label, graph, marks=[] if label == "train" else [pytest.mark.slow])
+    for env_id in URDF_ENV_IDS
+    for label in EPISODE_EVALUATION_TASKS[env_id]
+    for graph in ("paper",)
 ]
 
 

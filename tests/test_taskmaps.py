@@ -5,6 +5,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
 import torch
 
 from sb3_rmp2.rmp.taskmaps import fusable_matmul, traced_constant
@@ -36,6 +37,8 @@ with torch.no_grad():
 """
 
 
+# 27 s (a compile); the compile path stays in CI through test_compiled_solve.py and test_solver.py.
+@pytest.mark.slow
 def test_a_compiled_forward_solve_through_constants_runs_and_equals_eager():
     """With a bare ``constant`` instead of ``traced_constant(constant, q)`` this script crashes
     the interpreter (segmentation fault in Inductor's code, torch 2.13): it runs in a subprocess,

@@ -152,6 +152,7 @@ def test_a_run_closes_its_training_env_when_it_ends_or_fails(tmp_path, monkeypat
     assert len(opened) == (1 if fails else 2) and all(env.closed_by_run for env in opened)
 
 
+@pytest.mark.slow  # 20 s: two runs, then RL Zoo's plotting in a new process (seaborn, scipy)
 def test_runs_write_what_rl_zoo_plots_read(tmp_path):
     """``rl_zoo3.plots.all_plots`` reads evaluations.npz through the zoo-style links, ``plot_train``
     the monitors (``load_results``)."""
