@@ -143,6 +143,9 @@ def twin_policies():
     return policies
 
 
+# 16 s with a warm inductor cache, 90 s in CI's fresh venv beside the main job's own compile: in the
+# slow set; CI keeps test_solver.py's compiled solve against eager, and the main job trains compiled.
+@pytest.mark.slow
 def test_compiled_solve_equals_reverse_in_values_gradients_and_fisher_vector_products():
     compiled, reverse = twin_policies()
     obs = observations(6, torch.float64)

@@ -140,3 +140,33 @@ def test_gradients_are_finite_on_a_grown_surface_and_at_the_goal(dtype):
         detour_goal(x, torch.tensor([goal], dtype=dtype), centers, radii, active, 0.15, xd).sum().backward()
         assert torch.isfinite(x.grad).all()
         assert xd.grad is None  # the velocity only picks the edge
+
+
+@pytest.mark.parametrize("goal", [(6.0, 0.0), (4.0, 3.0), (1.5, 3.0)])
+def test_the_detour_graphs_barrier_lets_a_robot_leave_a_surface_below_the_attractors_cruise(goal):
+    """A robot 3 cm from an obstacle, leaving it at 0.3 m/s towards a goal on that side: the paper's
+    leaving term (``FAST_POLICY_BARRIER``) launches it past the attractor's cruise speed
+    ``gain / eta = 10 m/s`` (11.6-13.8 m/s), which is how most stochastic training episodes
+    collided; the detour graphs' barrier coasts."""
+    import gymnasium as gym
+    import numpy as np
+
+    import sb3_rmp2  # noqa: F401  (registers the env)
+    from sb3_rmp2.robots.point_reach import DETOUR_BARRIER, FAST_POLICY_BARRIER, POINT_REACH_GRAPHS, PointReachGraph
+
+    env = gym.make("sb3_rmp2/PointReach-v0")
+    prior = POINT_REACH_GRAPHS["detour_attractor"]
+    cruise = prior["goal_rmp_kwargs"]["gain"] / prior["goal_rmp_kwargs"]["eta"]
+    top_speeds = {}
+    for name, barrier in (("paper's leaving term", FAST_POLICY_BARRIER), ("detour", DETOUR_BARRIER)):
+        graph = PointReachGraph(**(prior | dict(barrier_kwargs=barrier)), compile_solve=False)
+        options = dict(position=(1.03, 0.0), velocity=(0.3, 0.0), goal=goal, obstacles=[(0.0, 0.0, 1.0)])
+        observation, _ = env.reset(seed=0, options=options)
+        speeds = []
+        for _ in range(40):
+            with torch.no_grad():
+                action = graph(torch.as_tensor(observation[None]))[0].numpy()
+            observation, *_ = env.step(action)
+            speeds.append(float(np.linalg.norm(observation[env.unwrapped.task_spec.velocity])))
+        top_speeds[name] = max(speeds)
+    assert top_speeds["paper's leaving term"] > cruise > top_speeds["detour"], top_speeds

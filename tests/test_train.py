@@ -234,7 +234,7 @@ def test_trpo_missing_is_a_clear_error_only_when_trpo_is_asked_for(tmp_path, mon
     assert summary["timesteps"] == 400
 
 
-def test_without_tensorboard_the_logs_are_csv_with_one_warning(tmp_path, monkeypatch):
+def test_without_tensorboard_the_logs_are_csv_with_one_warning_and_the_plot_command_draws_them(tmp_path, monkeypatch):
     from stable_baselines3.common import logger
 
     monkeypatch.setattr(logger, "SummaryWriter", None)
@@ -247,16 +247,21 @@ def test_without_tensorboard_the_logs_are_csv_with_one_warning(tmp_path, monkeyp
         files = run_files(tmp_path / f"npg-rmp2-seed{seed}")
         assert "progress.csv" in files and not [name for name in files if name.startswith("events.out.tfevents")]
         assert len(read_progress(tmp_path / f"npg-rmp2-seed{seed}")["rollout/ep_rew_mean"]) == 2
+    # The plot command draws those runs (one training for both checks: CI's time).
+    out = tmp_path / "curves.png"
+    cli.main(["plot", str(tmp_path), "--out", str(out)])
+    assert out.stat().st_size > 1000
+    monkeypatch.chdir(tmp_path / "npg-rmp2-seed0")  # without --out: next to the input, not in the current directory
+    assert cli.main(["plot", str(tmp_path)]) == tmp_path / "learning_curves.png"
+    assert (tmp_path / "learning_curves.png").exists() and not (tmp_path / "npg-rmp2-seed0" / "learning_curves.png").exists()
 
 
-def test_config_json_stores_env_kwargs_as_an_object(tmp_path):
+def test_config_json_stores_env_kwargs_as_an_object_and_evaluate_prints_the_summary_and_writes_json_only_when_asked(
+    tmp_path, capsys
+):
     cli.main(["train", "--iterations", "1", "--env-kwargs", '{"collision_penalty": 10}', "--out", str(tmp_path), *TINY])
     config = json.loads((tmp_path / "npg-rmp2-seed0" / "config.json").read_text())
     assert config["env_kwargs"] == {"collision_penalty": 10}
-
-
-def test_evaluate_prints_the_summary_and_writes_json_only_when_asked(tmp_path, capsys):
-    cli.main(["train", "--iterations", "1", "--out", str(tmp_path), *TINY])
     model = tmp_path / "npg-rmp2-seed0" / "model.zip"
     capsys.readouterr()
     cli.main(["evaluate", str(model), "--eval-episodes", "2"])
@@ -303,16 +308,6 @@ def test_atomic_save_replaces_without_leftovers(tmp_path):
     atomic_save(model, tmp_path / "model.zip")
     atomic_save(model, tmp_path / "model.zip")
     assert run_files(tmp_path) == {"model.zip"}
-
-
-def test_plot_command_writes_learning_curves(tmp_path, monkeypatch):
-    cli.main(["train", "--iterations", "2", "--seeds", "0", "1", "--out", str(tmp_path), *TINY])
-    out = tmp_path / "curves.png"
-    cli.main(["plot", str(tmp_path), "--out", str(out)])
-    assert out.stat().st_size > 1000
-    monkeypatch.chdir(tmp_path / "npg-rmp2-seed0")  # without --out: next to the input, not in the current directory
-    assert cli.main(["plot", str(tmp_path)]) == tmp_path / "learning_curves.png"
-    assert (tmp_path / "learning_curves.png").exists() and not (tmp_path / "npg-rmp2-seed0" / "learning_curves.png").exists()
 
 
 @pytest.mark.parametrize(
@@ -381,7 +376,7 @@ def test_paper_preset_sets_defaults_that_explicit_options_override():
     ("env_id", "evaluations"),
     [
         ("sb3_rmp2/PointReach-v0", {"train", "ood"}),
-        # 18–24 s in CI; the arm's training and evaluation are in CI through tests/test_bench.py's arm runs
+        # 18–24 s in CI; the arm's training and evaluation are in CI through test_the_arm_trains_evaluates_and_plots
         pytest.param(ARM_ID, {"arm"}, marks=pytest.mark.slow),
     ],
 )

@@ -22,6 +22,7 @@ from sb3_rmp2.robots.registry import Robot, register_robot
 
 __all__ = [
     "BARRIER_LAYOUTS",
+    "DETOUR_BARRIER",
     "DETOUR_MARGIN",
     "FAST_POLICY_BARRIER",
     "POINT_REACH_GRAPHS",
@@ -106,6 +107,17 @@ DETOUR_MARGIN = 0.15
 (:class:`DetourAttractor`'s ``margin``): chosen among 0–0.8 m on validation tasks (docs/learning.md,
 section 7); 0.5 m and more led robots wide of goals near obstacles."""
 
+DETOUR_BARRIER = FAST_POLICY_BARRIER | dict(lookahead=0.1, coast_when_leaving=True)
+"""The barrier of the detour graphs: :data:`FAST_POLICY_BARRIER` braking a whole control step
+early and coasting while the robot leaves an obstacle. Both are against the exploration noise of
+training, not the mean: an untrained detour residual's stochastic policy (sampled check, 51,200
+training-distribution episodes) collided in 14 episodes with :data:`FAST_POLICY_BARRIER`, in 0 with
+this one. 11 of the 14 were launches (the paper's barrier pushing a robot that leaves a surface to
+11-16 m/s, into the next obstacle; coasting removes them), 3 were noise kicks on a robot creeping
+within 3 cm of a surface at 0.1-0.3 m/s (an action moves the robot a step later; the whole-step
+lookahead removes them). On the validation tasks the prior alone keeps 100 % success, no collision
+(docs/learning.md, section 7)."""
+
 POINT_REACH_GRAPHS: dict[str, dict] = {
     "paper": {},
     "learned": dict(
@@ -132,13 +144,13 @@ POINT_REACH_GRAPHS: dict[str, dict] = {
             yield_within=RESIDUAL_YIELD_WITHIN,
             detour_margin=DETOUR_MARGIN,
         ),
-        barrier_kwargs=FAST_POLICY_BARRIER,
+        barrier_kwargs=DETOUR_BARRIER,
         damping_kwargs=dict(mass=1.0),
     ),
     "detour_attractor": dict(
         goal_rmp="detour_attractor",
         goal_rmp_kwargs=dict(TUNED_ATTRACTOR, margin=DETOUR_MARGIN),
-        barrier_kwargs=FAST_POLICY_BARRIER,
+        barrier_kwargs=DETOUR_BARRIER,
         damping_kwargs=dict(mass=1.0),
     ),
 }
@@ -157,8 +169,8 @@ overlapping obstacles at 0.1 s steps), none with these (docs/learning.md). ``"at
 same graph without learning. ``"detour"`` (the robot's default graph): the residual on a
 :class:`DetourAttractor` prior, which pulls past the obstacles that hide the goal instead of into
 the pocket between them (:data:`DETOUR_MARGIN`; on the out-of-distribution test tasks 91.5 % of
-goals reached by the tuned attractor, 100 % by this prior alone, docs/learning.md, section 7);
-``"detour_attractor"``: that prior without learning."""
+goals reached by the tuned attractor, 100 % by this prior alone, docs/learning.md, section 7) and
+:data:`DETOUR_BARRIER`; ``"detour_attractor"``: that prior without learning."""
 
 
 class PointReachGraph(ReachingGraph):
