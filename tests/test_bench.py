@@ -207,3 +207,17 @@ def test_compare_seeds_counts_wins_seed_by_seed_and_gives_the_sign_test(tmp_path
     assert capsys.readouterr().out.splitlines()[1].split()[1:4] == ["7", "0", "1"]
     with pytest.raises(SystemExit):
         compare_seeds.main([str(new)])
+
+
+def test_point_training_collisions_traces_the_stochastic_episodes_that_collide(capsys):
+    from sb3_rmp2.bench import point_training_collisions as probe
+
+    # Control: the attractor with the barrier metric clipped to 0 drives into obstacles.
+    arguments = ["--graph", "paper", "--graph-kwargs", '{"goal_rmp": "attractor", "barrier_kwargs": {"max_metric": 0.0}}']
+    collided, traces = probe.main([*arguments, "--episodes", "16", "--seed", "5"])
+    assert collided > 0 and len(traces) == collided
+    assert all(1 <= len(trace.speed) <= probe.TRACE_STEPS and trace.kind in ("fast", "creeping") for trace in traces)
+    assert f"{collided} of 16 stochastic training episodes collided" in capsys.readouterr().out
+    assert probe.main([*arguments, "--episodes", "16", "--seed", "5"])[1] == traces  # seeded: tasks and noise
+    with pytest.raises(SystemExit):
+        probe.main(["--episodes", "3"])  # neither a model nor a graph

@@ -98,15 +98,17 @@ def failures_of(model, variant: str, episodes: int, seed: int, near: float = 1.0
     return evaluation, [failure for failure in failures if failure is not None]
 
 
-def untrained_policy(graph: str, graph_kwargs: dict):
-    """A deterministic point-reach RMP² policy of the named ``graph``, ``graph_kwargs`` replacing its entries."""
+def untrained_policy(graph: str, graph_kwargs: dict, log_std_init: float = 0.0):
+    """A point-reach RMP² policy of the named ``graph``, ``graph_kwargs`` replacing its entries, in
+    evaluation mode (its stochastic actions have the acceleration noise ``exp(log_std_init)``)."""
     import gymnasium as gym
 
     import sb3_rmp2  # noqa: F401  (registers the envs)
     from sb3_rmp2.policies import RMP2Policy
 
     env = gym.make("sb3_rmp2/PointReach-v0")
-    policy = RMP2Policy(env.observation_space, env.action_space, lambda _: 0.0, graph=graph, graph_kwargs=graph_kwargs)
+    space = env.observation_space, env.action_space
+    policy = RMP2Policy(*space, lambda _: 0.0, graph=graph, graph_kwargs=graph_kwargs, log_std_init=log_std_init)
     policy.set_training_mode(False)
     return policy
 
