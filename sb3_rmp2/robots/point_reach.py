@@ -111,12 +111,12 @@ DETOUR_BARRIER = FAST_POLICY_BARRIER | dict(lookahead=0.1, coast_when_leaving=Tr
 """The barrier of the detour graphs: :data:`FAST_POLICY_BARRIER` braking a whole control step
 early and coasting while the robot leaves an obstacle. Both are against the exploration noise of
 training, not the mean: an untrained detour residual's stochastic policy (sampled check, 51,200
-training-distribution episodes) collided in 14 episodes with :data:`FAST_POLICY_BARRIER`, in 0 with
-this one. 11 of the 14 were launches (the paper's barrier pushing a robot that leaves a surface to
-11-16 m/s, into the next obstacle; coasting removes them), 3 were noise kicks on a robot creeping
-within 3 cm of a surface at 0.1-0.3 m/s (an action moves the robot a step later; the whole-step
-lookahead removes them). On the validation tasks the prior alone keeps 100 % success, no collision
-(docs/learning.md, section 7)."""
+training-distribution episodes, ``python -m sb3_rmp2.bench.point_training_collisions``) collided
+in 8 episodes with :data:`FAST_POLICY_BARRIER`, in 0 with this one. 5 of the 8 were launches (the
+paper's barrier pushing a robot that leaves a surface to 9-12 m/s, into the next obstacle;
+coasting removes them), 3 were noise kicks on a robot creeping within 3 cm of a surface at
+0.1-0.3 m/s (an action moves the robot a step later; the whole-step lookahead removes them). On
+the validation tasks the prior alone keeps 100 % success, no collision (docs/learning.md, section 7)."""
 
 POINT_REACH_GRAPHS: dict[str, dict] = {
     "paper": {},
