@@ -41,6 +41,7 @@ def process_experiment(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow  # a local Ray start: 20-60 s in CI beside the main job
 def test_ray_gives_the_process_executors_per_seed_rows(process_experiment, tmp_path):
     pytest.importorskip("ray")
     cli.main([*TWO_BY_TWO, "--executor", "ray", "--out", str(tmp_path)])
@@ -90,8 +91,8 @@ def flaky_train(task: RunTask) -> RunOutcome:
     return RunOutcome(summary, {"result.txt": f"seed {task.seed}".encode()})
 
 
-# Each Ray test starts a local Ray (6–20 s on 2 cores): CI keeps one of them
-# (test_ray_gives_the_process_executors_per_seed_rows); the others are in the slow set.
+# Each Ray test starts a local Ray (6–60 s on 2 cores): they are in the slow set; CI keeps the
+# error a missing Ray extra gives (test_ray_without_the_extra_is_a_clear_error).
 @pytest.mark.parametrize("executor", ["process", pytest.param("ray", marks=pytest.mark.slow)])
 def test_a_run_that_raises_is_retried_once_then_reported(tmp_path, executor, capsys):
     if executor == "ray":
