@@ -82,8 +82,9 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
     its next call). This is the ski-rental rule: a run pays at most about the compile time in
     eager solves before compiling, so a short run pays no compile and a long one pays it once and
     then runs at compiled speed; in hindsight it costs at most about twice the better of "never
-    compile" and "compile at once". (The 30-iteration main job sits near the threshold and
-    compiled in most CI runs, docs/policies.md.) Only forward passes are timed, in this process's
+    compile" and "compile at once". (At 20 s the 30-iteration main job compiled on a slower CPU
+    and took 96 s instead of 45 s eagerly; 60 s covers the compiles a run makes, both grad modes
+    and each batch size, docs/policies.md.) Only forward passes are timed, in this process's
     CPU time, so backward passes make the switch come later, not earlier. Where no C++ compiler
     is found (Inductor needs one on CPU) it never compiles. ``compile_solve=True`` compiles from
     the first call, ``False`` never. The compiled
@@ -112,7 +113,7 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
         ``compile``: that name is ``nn.Module.compile``, which an attribute would shadow.)
     :param solve_in_float64: solve in float64 (see Precision); ``False``: in the observation's dtype.
     :param compile_after_seconds: with ``compile_solve=None``, the eager solve time after which the
-        graph compiles: about what compiling costs (docs/benchmarks.md).
+        graph compiles: about what compiling costs, all of a run's compiles (docs/policies.md).
     """
 
     max_observation: float = 1e6
@@ -129,7 +130,7 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
         max_action: float | None = 1.0,
         compile_solve: bool | None = None,
         solve_in_float64: bool = True,
-        compile_after_seconds: float = 20.0,
+        compile_after_seconds: float = 60.0,
     ) -> None:
         super().__init__()
         if backend != "auto" and backend not in BACKENDS:
