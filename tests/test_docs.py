@@ -31,7 +31,7 @@ def test_readme_has_exactly_two_setup_commands_and_ci_runs_both_verbatim():
     test_line = ci_lines.index(f"{test_command} || exit 1")
     assert main_job_line < test_line
     # each in its own fresh virtual environment
-    assert ci_lines[main_job_line - 1] == "fresh_venv main" and ci_lines[test_line - 1] == "fresh_venv tests"
+    assert ci_lines[main_job_line - 1] == "fresh_venv" and ci_lines[test_line - 1] == "fresh_venv"
 
 
 @pytest.mark.parametrize(
