@@ -113,6 +113,32 @@ def untrained_policy(graph: str, graph_kwargs: dict, log_std_init: float = 0.0):
     return policy
 
 
+def add_policy_arguments(parser: argparse.ArgumentParser) -> None:
+    """The policy a point-reach bench runs: a ``model.zip`` or ``--graph NAME [--graph-kwargs JSON]``."""
+    parser.add_argument("model", nargs="?", help="a point-reach model.zip (train.py's runs)")
+    parser.add_argument("--graph", help="instead of a model: an untrained policy of this named graph (e.g. attractor)")
+    parser.add_argument("--graph-kwargs", default="{}", help="JSON object replacing the named graph's entries (with --graph)")
+
+
+def policy_or_model(parser: argparse.ArgumentParser, arguments: argparse.Namespace, log_std_init: float = 0.0):
+    """What :func:`add_policy_arguments` named: the untrained policy of ``--graph`` (acceleration
+    noise ``exp(log_std_init)``), or the saved point-reach model; a bad choice is ``parser.error``."""
+    from sb3_rmp2.training import json_object, load_run_model, saved_run_config
+
+    if (arguments.model is None) == (arguments.graph is None):
+        parser.error("pass either a model.zip or --graph NAME")
+    if arguments.graph is not None:
+        try:
+            graph_kwargs = json_object(arguments.graph_kwargs, "--graph-kwargs")
+            return untrained_policy(arguments.graph, graph_kwargs, log_std_init=log_std_init)
+        except ValueError as error:  # an unknown --graph or a malformed --graph-kwargs
+            parser.error(f"--graph / --graph-kwargs: {error}")
+    env = (saved_run_config(arguments.model) or {}).get("env", "sb3_rmp2/PointReach-v0")
+    if not env.startswith("sb3_rmp2/PointReach"):
+        parser.error(f"model: needs a point-reach model, {arguments.model} was trained on {env}")
+    return load_run_model(arguments.model)
+
+
 def format_failures(evaluation: Evaluation, failures: list[Failure], pocket: float = 0.5) -> str:
     """The table printed by :func:`main`; ``pocket``: see the module docstring."""
     episodes = evaluation.episodes
@@ -138,9 +164,7 @@ def format_failures(evaluation: Evaluation, failures: list[Failure], pocket: flo
 
 def main(argv: list[str] | None = None) -> list[Failure]:
     parser = argparse.ArgumentParser(prog="python -m sb3_rmp2.bench.point_reach_failures", description=__doc__.split("\n")[0])
-    parser.add_argument("model", nargs="?", help="a point-reach model.zip (train.py's runs)")
-    parser.add_argument("--graph", help="instead of a model: an untrained policy of this named graph (e.g. attractor)")
-    parser.add_argument("--graph-kwargs", default="{}", help="JSON object replacing the named graph's entries (with --graph)")
+    add_policy_arguments(parser)
     parser.add_argument("--variant", default="ood", choices=("train", "ood"), help="evaluation tasks (default: ood)")
     parser.add_argument("--episodes", type=int, default=200, help="tasks to evaluate (default: 200)")
     parser.add_argument("--seed", type=int, default=50000, help="the first task's seed (default: 50000, validation tasks)")
@@ -152,22 +176,9 @@ def main(argv: list[str] | None = None) -> list[Failure]:
     )
     arguments = parser.parse_args(argv)
 
-    from sb3_rmp2.training import json_object, load_run_model, saved_run_config
-
     if arguments.episodes < 1:
         parser.error(f"--episodes must be >= 1, got {arguments.episodes}")
-    if (arguments.model is None) == (arguments.graph is None):
-        parser.error("pass either a model.zip or --graph NAME")
-    if arguments.graph is not None:
-        try:
-            model = untrained_policy(arguments.graph, json_object(arguments.graph_kwargs, "--graph-kwargs"))
-        except ValueError as error:  # an unknown --graph or a malformed --graph-kwargs
-            parser.error(f"--graph / --graph-kwargs: {error}")
-    else:
-        env = (saved_run_config(arguments.model) or {}).get("env", "sb3_rmp2/PointReach-v0")
-        if not env.startswith("sb3_rmp2/PointReach"):
-            parser.error(f"model: needs a point-reach model, {arguments.model} was trained on {env}")
-        model = load_run_model(arguments.model)
+    model = policy_or_model(parser, arguments)
     evaluation, failures = failures_of(model, arguments.variant, arguments.episodes, arguments.seed, arguments.near)
     print(format_failures(evaluation, failures, arguments.pocket))
     return failures

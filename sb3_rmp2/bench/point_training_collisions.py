@@ -24,6 +24,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from sb3_rmp2.bench.point_reach_failures import add_policy_arguments, policy_or_model
+
 CHUNK = 500
 """Episodes rolled out at once (one batched RMP² solve per step)."""
 TRACE_STEPS = 6
@@ -113,29 +115,17 @@ def main(argv: list[str] | None = None) -> tuple[int, list[ContactTrace]]:
     parser = argparse.ArgumentParser(
         prog="python -m sb3_rmp2.bench.point_training_collisions", description=__doc__.split("\n")[0]
     )
-    parser.add_argument("model", nargs="?", help="a point-reach model.zip (its stochastic policy)")
-    parser.add_argument("--graph", help="instead of a model: an untrained policy of this named graph (e.g. detour)")
-    parser.add_argument("--graph-kwargs", default="{}", help="JSON object replacing the named graph's entries (with --graph)")
+    add_policy_arguments(parser)
     parser.add_argument("--log-std-init", type=float, default=0.0, help="with --graph: log std of the acceleration noise")
     parser.add_argument("--episodes", type=int, default=51200, help="training tasks to roll out (default: 51200)")
     parser.add_argument("--seed", type=int, default=3, help="the first task's seed and the noise's (default: 3)")
     arguments = parser.parse_args(argv)
 
-    from sb3_rmp2.bench.point_reach_failures import untrained_policy
-    from sb3_rmp2.training import json_object, load_run_model
-
     if arguments.episodes < 1:
         parser.error(f"--episodes must be >= 1, got {arguments.episodes}")
-    if (arguments.model is None) == (arguments.graph is None):
-        parser.error("pass either a model.zip or --graph NAME")
-    if arguments.graph is not None:
-        try:
-            graph_kwargs = json_object(arguments.graph_kwargs, "--graph-kwargs")
-            policy = untrained_policy(arguments.graph, graph_kwargs, log_std_init=arguments.log_std_init)
-        except ValueError as error:  # an unknown --graph or a malformed --graph-kwargs
-            parser.error(f"--graph / --graph-kwargs: {error}")
-    else:
-        policy = load_run_model(arguments.model).policy
+    policy = policy_or_model(parser, arguments, log_std_init=arguments.log_std_init)
+    if arguments.model is not None:  # a saved model: its policy, in evaluation mode
+        policy = policy.policy
         policy.set_training_mode(False)
     collided, traces = training_collisions(policy, arguments.episodes, arguments.seed)
     print(format_traces(collided, arguments.episodes, traces))
