@@ -154,7 +154,7 @@ class TrainConfig:
     )
     compile: bool = field(
         default=False,
-        metadata={"help": "torch.compile RMP2Policy's solve from the first call (auto compiles once eager solves took 20 s)"},
+        metadata={"help": "torch.compile RMP2Policy's solve from the first call (auto compiles once eager solves took 60 s)"},
     )
     value_features: str | None = field(
         default=None,
@@ -166,7 +166,10 @@ class TrainConfig:
         },
     )
     gamma: float = field(default=0.99, metadata={"help": "discount factor"})
-    gae_lambda: float = field(default=0.98, metadata={"help": "GAE lambda"})
+    gae_lambda: float | None = field(
+        default=None,
+        metadata={"help": "GAE lambda of the advantages", "default_text": "0.98; 0.95 with --preset paper-learned"},
+    )
     progress_bar: bool = field(default=True, metadata={"help": "show a progress bar (single worker only)"})
 
     def __post_init__(self) -> None:
@@ -225,6 +228,7 @@ DEFAULTS: dict[str, Any] = dict(
     training_collision_check="sampled",
     value_features="observation",
     step_size=None,
+    gae_lambda=0.98,
 )
 """The options a preset may set, at their values without one (the fields' default is None: unset).
 ``graph=None`` is the env's robot's default graph (``Robot.default_graph``), as for RMP2Policy."""
@@ -240,12 +244,14 @@ Fisher damping 0.1, TD(0.98) value targets. Its step size ``eta`` bounds the KL 
 ``eta^2`` where ours bounds it by ``eta^2 / 2``: the paper's 0.1 is our ``0.1 * sqrt(2)``."""
 
 PAPER_LEARNED_PRESET = PAPER_PRESET | dict(
-    graph="learned", value_features="relative", step_size=0.1 * math.sqrt(2), algorithm_kwargs=RLFAMILY_NPG
+    graph="learned", value_features="relative", step_size=0.1 * math.sqrt(2), gae_lambda=0.95, algorithm_kwargs=RLFAMILY_NPG
 )
 """The paper's run (500 NPG iterations, sampled collision check, its damping) with what made its
 policy class learn (docs/learning.md): the ``"learned"`` graph (its goal RMP, and the paper's
-barrier made to coast when leaving and to brake half a step early), relative value features, and
-rlfamily's NPG settings at the paper's step size."""
+barrier made to coast when leaving and to brake half a step early), relative value features,
+rlfamily's NPG settings at the paper's step size, and GAE lambda 0.95: a critic error shared along an
+episode (the task the critic misjudges) enters an advantage with weight ``(1 - gamma) / (1 - gamma
+lambda)``, 0.34 at lambda 0.98 and 0.17 at 0.95 (docs/learning.md, section 3)."""
 
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": PAPER_PRESET,

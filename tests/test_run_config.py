@@ -14,11 +14,13 @@ def test_a_preset_fills_the_options_not_given_from_python():
     config = TrainConfig(preset="paper")
     assert (config.iterations, config.graph, config.seeds) == (500, "paper", [0])
     learned = TrainConfig(preset="paper-learned")
-    assert (learned.graph, learned.value_features, learned.step_size) == (
+    assert (learned.graph, learned.value_features, learned.step_size, learned.gae_lambda) == (
         "learned",
         "relative",
         PAPER_LEARNED_PRESET["step_size"],
+        0.95,
     )
+    assert config.gae_lambda == DEFAULTS["gae_lambda"] == 0.98
     assert learned.algorithm_kwargs == RLFAMILY_NPG
     assert TrainConfig(preset="paper-grid").seeds == list(range(8))
 
@@ -26,6 +28,7 @@ def test_a_preset_fills_the_options_not_given_from_python():
 def test_a_given_option_wins_even_at_the_value_it_has_without_a_preset():
     assert TrainConfig(preset="paper", iterations=DEFAULTS["iterations"]).iterations == DEFAULTS["iterations"]
     assert TrainConfig(preset="paper", graph="residual").graph == "residual"
+    assert TrainConfig(preset="paper-learned", gae_lambda=0.98).gae_lambda == 0.98
 
 
 def test_a_json_option_given_with_a_preset_adds_to_the_presets_key_by_key():
