@@ -27,6 +27,11 @@ same :class:`RobotDescription`, and a saved model carries it inside its spec
     [prior]                                          # the tuned attractor (GoalAttractor arguments)
     gain = 5.0 ...
 
+    [posture]                                        # optional: a joint-space attractor to a rest pose
+    target = { panda_joint1 = 0.0, ... }             # every actuated joint's angle
+    weight = 3.0                                     # its metric, weight * I (0: no posture leaf)
+    gain = 3.0                                       # and GoalAttractor's gain, alpha, eta (defaults 1, 1, 2)
+
     [task]                                           # PyBullet reaching task (URDFReachConfig fields)
     horizon = 100 ...
 
@@ -70,6 +75,9 @@ TASK_KEYS = {
 PRIOR_KEYS = ("gain", "alpha", "eta", "w_u", "w_l", "sigma")
 """The ``[prior]`` keys: :class:`sb3_rmp2.rmp.rmps.GoalAttractor` arguments."""
 
+POSTURE_KEYS = ("target", "weight", "gain", "alpha", "eta")
+"""The ``[posture]`` keys: :class:`sb3_rmp2.robots.posture.PostureRMP` arguments."""
+
 _TOP_KEYS = {
     "name",
     "urdf",
@@ -82,6 +90,7 @@ _TOP_KEYS = {
     "soft_joint_speed",
     "collision",
     "prior",
+    "posture",
     "task",
     "envs",
 }
@@ -125,6 +134,9 @@ class RobotDescription:
     joint_lower_limits: Pairs = ()
     joint_upper_limits: Pairs = ()
     prior: Pairs = ()
+    posture: Pairs = ()
+    """``[posture]``: ``target`` as a tuple in ``actuated_joints`` order, then the numbers; empty:
+    none (also a description saved before the key existed, so its model reloads as trained)."""
     task: Pairs = ()
     envs: tuple[tuple[str, Pairs], ...] = ()
     source: str = ""
@@ -202,6 +214,24 @@ def _task(value: Any, source: str, key: str) -> Pairs:
             item = tuple(tuple(row) if isinstance(row, list) else row for row in item)
         task.append((name, item))
     return tuple(task)
+
+
+def _posture(value: Any, actuated: tuple[str, ...], source: str) -> Pairs:
+    """The ``[posture]`` table: its target in ``actuated`` order, then its numbers."""
+    _expect(value, dict, source, "posture", "a table")
+    _unknown(value, set(POSTURE_KEYS), source, "posture.")
+    if not value:
+        return ()
+    if "target" not in value:
+        raise _error(source, "posture.target", "missing (required in a [posture] table)")
+    target = dict(_table(value["target"], float, source, "posture.target", "angles"))
+    if set(target) != set(actuated):
+        raise _error(source, "posture.target", f"expected an angle for each of {list(actuated)}, got {sorted(target)}")
+    numbers = _table({k: v for k, v in value.items() if k != "target"}, float, source, "posture", "numbers")
+    for key, number in numbers:
+        if number < 0:
+            raise _error(source, f"posture.{key}", f"expected a number >= 0, got {number}")
+    return (("target", tuple(target[joint] for joint in actuated)), *numbers)
 
 
 def resolve_urdf(urdf: str, package: str | None, folder: Path, source: str) -> Path:
@@ -295,6 +325,7 @@ def robot_description(
             collision.get("joint_upper_limits", {}), float, source, "collision.joint_upper_limits", "angles"
         ),
         prior=_table(prior, float, source, "prior", "numbers"),
+        posture=_posture(content.get("posture", {}), actuated, source),
         task=_task(content.get("task", {}), source, "task"),
         envs=tuple((env, _task(arguments, source, f"envs.{env}")) for env, arguments in envs.items()),
         source=source,

@@ -8,8 +8,9 @@ by the end effector and the collision spheres (:mod:`~sb3_rmp2.robots.collision_
 the links' collision geometry). Leaves: the goal RMP on the end effector, one barrier leaf on every
 sphere's distance to every obstacle, one on the spheres' heights above the floor (all links but the
 file's floor-free ones), one on the distances to the joint limits (the file's raised limits
-included), damping and a velocity cap in joint space, and one on the distances between the spheres
-of the file's self-collision pairs.
+included), damping and a velocity cap in joint space, one on the distances between the spheres
+of the file's self-collision pairs, and, where the file has a ``[posture]``, a posture RMP on the
+joints (:class:`~sb3_rmp2.rmp.posture.PostureRMP`).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from torch import nn
 from sb3_rmp2.envs.robot_file import RobotDescription
 from sb3_rmp2.envs.spec import URDFReachSpec
 from sb3_rmp2.rmp.contract import LeafRMP, TaskMap, bind_goal_rmp
+from sb3_rmp2.rmp.posture import PostureRMP
 from sb3_rmp2.rmp.rmps import CollisionBarrier, MaskedRMP, VelocityCap
 from sb3_rmp2.robots.collision_spheres import link_spheres
 from sb3_rmp2.robots.kinematic_tree import AttachedPoints, KinematicTree
@@ -61,6 +63,8 @@ class URDFArmGraph(ReachingGraph):
     :param sphere_counts: collision spheres per link, instead of the file's.
     :param self_collision_pairs: pairs of links whose spheres a barrier keeps apart, instead of the file's.
     :param joint_lower_limits: raised lower joint limits, instead of the file's.
+    :param posture_kwargs: :class:`~sb3_rmp2.rmp.posture.PostureRMP` arguments over the file's
+        ``[posture]`` (``target`` as a list in ``actuated_joints`` order); ``{"weight": 0}``: no posture leaf.
     :param solver_options: ``backend``, ``max_action``, ``compile_solve``, ``solve_in_float64``,
         ``compile_after_seconds`` of :class:`RMPGraph`.
     """
@@ -78,6 +82,7 @@ class URDFArmGraph(ReachingGraph):
         sphere_counts: Mapping[str, int] | None = None,
         self_collision_pairs: Sequence[tuple[str, str]] | None = None,
         joint_lower_limits: Mapping[str, float] | None = None,
+        posture_kwargs: Mapping[str, Any] | None = None,
         **solver_options: Any,
     ) -> None:
         if not isinstance(spec, URDFReachSpec):
@@ -123,6 +128,7 @@ class URDFArmGraph(ReachingGraph):
         if robot.max_joint_speed is not None:
             max_speed = min(max_speed, robot.max_joint_speed)
         self.velocity_cap = VelocityCap(max_speed=max_speed, soft_speed=min(robot.soft_joint_speed, 0.9 * max_speed))
+        self.posture = posture_rmp(robot, self.kinematics.actuated, self.lower, self.upper, posture_kwargs)
 
     def build(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, TaskMap, list[LeafRMP]]:
         c = self.context(observation)
@@ -144,6 +150,8 @@ class URDFArmGraph(ReachingGraph):
             outputs = [end_effector, obstacle_distances.flatten(1), floor_heights, limits, q, q]
             if self_collision:
                 outputs.append((spheres[:, first] - spheres[:, second]).norm(dim=-1) - pair_radii)  # (B, P)
+            if self.posture is not None:
+                outputs.append(q)
             return outputs
 
         sphere_count = len(sphere_radii)
@@ -158,7 +166,45 @@ class URDFArmGraph(ReachingGraph):
         ]
         if self_collision:
             leaves.append(self.barrier)
+        if self.posture is not None:
+            leaves.append(self.posture.bind_batch(c.q))
         return c.q, c.qd, task_map, leaves
+
+
+def posture_rmp(
+    robot: RobotDescription,
+    joints: Sequence[str],
+    lower: torch.Tensor,
+    upper: torch.Tensor,
+    overrides: Mapping[str, Any] | None,
+) -> PostureRMP | None:
+    """The posture leaf of the robot file's ``[posture]`` with ``overrides`` on top, or None (no
+    ``[posture]`` and no overrides, or a weight of 0). The target must lie within the graph's joint
+    limits ``lower``, ``upper`` ``(d,)`` (the file's narrowed ones) of ``joints``."""
+    arguments = {**dict(robot.posture), **dict(overrides or {})}
+    if not arguments or arguments.get("weight", 1.0) == 0:
+        return None
+    if "target" not in arguments:
+        raise ValueError(
+            f"posture_kwargs needs a target (a list of {len(joints)} joint positions, {list(joints)}): "
+            f"{robot.source} has no [posture]"
+        )
+    unknown = sorted(set(arguments) - {"target", "weight", "gain", "alpha", "eta"})
+    if unknown:
+        raise ValueError(f"posture_kwargs: unknown key {unknown[0]!r}; expected target, weight, gain, alpha, eta")
+    target = torch.as_tensor(arguments["target"], dtype=torch.float64).flatten()
+    if target.shape != lower.shape:
+        raise ValueError(
+            f"posture_kwargs: target must have {len(joints)} joint positions {list(joints)}, got {arguments['target']!r}"
+        )
+    outside = (target < lower) | (target > upper)
+    if outside.any():
+        index = int(outside.nonzero()[0])
+        raise ValueError(
+            f"posture_kwargs: the target of {joints[index]} ({float(target[index])}) lies outside its joint limits "
+            f"[{float(lower[index])}, {float(upper[index])}]"
+        )
+    return PostureRMP(target.tolist(), **{key: float(value) for key, value in arguments.items() if key != "target"})
 
 
 def sphere_pairs(sphere_links: Sequence[str], link_pairs: Sequence[tuple[str, str]]) -> torch.Tensor:
