@@ -22,7 +22,7 @@ from typing import Any
 import torch
 from torch import nn
 
-from sb3_rmp2.envs.robot_file import RobotDescription
+from sb3_rmp2.envs.robot_file import POSTURE_KEYS, RobotDescription
 from sb3_rmp2.envs.spec import URDFReachSpec
 from sb3_rmp2.rmp.contract import LeafRMP, TaskMap, bind_goal_rmp
 from sb3_rmp2.rmp.posture import PostureRMP
@@ -189,9 +189,9 @@ def posture_rmp(
             f"posture_kwargs needs a target (a list of {len(joints)} joint positions, {list(joints)}): "
             f"{robot.source} has no [posture]"
         )
-    unknown = sorted(set(arguments) - {"target", "weight", "gain", "alpha", "eta"})
+    unknown = sorted(set(arguments) - set(POSTURE_KEYS))
     if unknown:
-        raise ValueError(f"posture_kwargs: unknown key {unknown[0]!r}; expected target, weight, gain, alpha, eta")
+        raise ValueError(f"posture_kwargs: unknown key {unknown[0]!r}; expected one of {', '.join(POSTURE_KEYS)}")
     target = torch.as_tensor(arguments["target"], dtype=torch.float64).flatten()
     if target.shape != lower.shape:
         raise ValueError(
