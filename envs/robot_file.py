@@ -19,6 +19,7 @@ same :class:`RobotDescription`, and a saved model carries it inside its spec
     [collision]
     spheres = { panda_link0 = 3, ... }               # spheres fitted per link (the links protected)
     sphere_margin = 0.005                            # m added to every fitted sphere
+    sphere_fit = "cover"                             # how they are placed: "cover" (k-means) or "axis"
     floor_free_links = ["panda_link0", "panda_link1"]  # links that may touch the floor (the base)
     self_collision_pairs = [["panda_link0", "panda_link5"], ...]  # written by sb3_rmp2.robots.self_collision
     joint_lower_limits = { panda_joint6 = 0.75 }     # raised lower limits (clearance the spheres cannot give)
@@ -51,7 +52,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-__all__ = ["SHIPPED_ROBOTS", "RobotDescription", "RobotFileError", "read_robot_file", "shipped_robot_file"]
+__all__ = ["SHIPPED_ROBOTS", "SPHERE_FITS", "RobotDescription", "RobotFileError", "read_robot_file", "shipped_robot_file"]
 
 SHIPPED_ROBOTS = Path(__file__).parent / "robots"
 """The folder of the robot files this package ships (``panda.toml``, ``iiwa.toml``)."""
@@ -97,11 +98,18 @@ _TOP_KEYS = {
 _COLLISION_KEYS = {
     "spheres",
     "sphere_margin",
+    "sphere_fit",
     "floor_free_links",
     "self_collision_pairs",
     "joint_lower_limits",
     "joint_upper_limits",
 }
+
+
+SPHERE_FITS = ("cover", "axis")
+"""``[collision] sphere_fit``: how a link's spheres are placed (``sb3_rmp2.robots.collision_spheres``):
+``"cover"`` (the default: centres by k-means on the link's volume) or ``"axis"`` (centres on its
+principal axis, the only fit before session 44)."""
 
 
 class RobotFileError(ValueError):
@@ -129,6 +137,10 @@ class RobotDescription:
     soft_joint_speed: float = 1.5
     spheres: Pairs = ()
     sphere_margin: float = 0.005
+    sphere_fit: str = "axis"
+    """One of :data:`SPHERE_FITS`. A file without the key reads ``"cover"``; the dataclass default
+    ``"axis"`` is what a description saved before the key existed reads, so its model reloads with
+    the spheres it was trained with."""
     floor_free_links: tuple[str, ...] = ()
     self_collision_pairs: tuple[tuple[str, str], ...] = ()
     joint_lower_limits: Pairs = ()
@@ -214,6 +226,14 @@ def _task(value: Any, source: str, key: str) -> Pairs:
             item = tuple(tuple(row) if isinstance(row, list) else row for row in item)
         task.append((name, item))
     return tuple(task)
+
+
+def _sphere_fit(collision: Mapping[str, Any], source: str) -> str:
+    """``[collision] sphere_fit``, checked; a file without it reads ``"cover"``."""
+    fit = collision.get("sphere_fit", "cover")
+    if fit not in SPHERE_FITS:
+        raise _error(source, "collision.sphere_fit", f"expected one of {', '.join(map(repr, SPHERE_FITS))}, got {fit!r}")
+    return fit
 
 
 def _posture(value: Any, actuated: tuple[str, ...], source: str) -> Pairs:
@@ -316,6 +336,7 @@ def robot_description(
         soft_joint_speed=soft_speed,
         spheres=spheres,
         sphere_margin=margin,
+        sphere_fit=_sphere_fit(collision, source),
         floor_free_links=_names(collision.get("floor_free_links", []), source, "collision.floor_free_links"),
         self_collision_pairs=tuple(tuple(pair) for pair in pairs),
         joint_lower_limits=_table(

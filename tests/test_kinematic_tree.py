@@ -117,19 +117,37 @@ def test_bad_trees_and_joint_names_are_refused(tmp_path):
 PANDA_SPHERES = {f"panda_link{i}": 3 for i in range(8)} | {"panda_hand": 3, "panda_leftfinger": 1, "panda_rightfinger": 1}
 
 
-def test_fitted_spheres_cover_every_collision_mesh_face(panda):
+@pytest.mark.parametrize("fit", ["cover", "axis"])
+def test_fitted_spheres_cover_every_collision_mesh_face(panda, fit):
     """Every point of a finer barycentric grid (16 steps per edge) on each link's collision mesh than
     the fit used (4) lies inside one of the link's spheres."""
     from sb3_rmp2.robots.collision_spheres import link_spheres, mesh_surface_points
 
     _, _, _, tree = panda
-    spheres = link_spheres(tree, PANDA_SPHERES)
+    spheres = link_spheres(tree, PANDA_SPHERES, fit=fit)
     for link, (centers, radii) in spheres.items():
         for mesh in tree.collisions[link]:
             points = mesh_surface_points(mesh, 16)
             clearance = (np.linalg.norm(points[:, None] - centers[None], axis=2) - radii).min(axis=1)
             assert clearance.max() <= 0, f"{link}: a mesh point {clearance.max():.4f} m outside every sphere"
         assert (radii > 0).all() and (radii < 0.2).all(), link
+
+
+def test_the_cover_fit_is_tighter_than_the_axis_fit_on_the_bulky_links(panda):
+    """k-means centres inside the volume give the Panda's links 0-6 (not long along one axis)
+    spheres of at most 75 % of the axis fit's volume with as many spheres (measured: 30-71 %)."""
+    from sb3_rmp2.robots.collision_spheres import link_spheres
+
+    _, _, _, tree = panda
+    cover, axis = (link_spheres(tree, PANDA_SPHERES, fit=fit) for fit in ("cover", "axis"))
+    for link in [f"panda_link{i}" for i in range(7)]:
+        assert len(cover[link][1]) == len(axis[link][1]) == 3
+        assert (cover[link][1] ** 3).sum() <= 0.75 * (axis[link][1] ** 3).sum(), link
+    again = link_spheres(tree, PANDA_SPHERES, fit="cover")  # no random start: a reloaded model gets the same spheres
+    for link in cover:
+        assert np.array_equal(again[link][0], cover[link][0]) and np.array_equal(again[link][1], cover[link][1])
+    with pytest.raises(ValueError, match="fit must be one of"):
+        link_spheres(tree, PANDA_SPHERES, fit="tight")
 
 
 def panda_observations(count: int, seed: int = 0) -> torch.Tensor:
@@ -192,7 +210,8 @@ def test_rmp2_policy_finds_the_panda_graph_from_its_spec(panda):
     assert actions.shape == (4, 7) and torch.isfinite(actions).all()
 
 
-def test_no_pybullet_contact_where_every_collision_sphere_is_clear(panda):
+@pytest.mark.parametrize("fit", ["cover", "axis"])
+def test_no_pybullet_contact_where_every_collision_sphere_is_clear(panda, fit):
     """Probe spheres at random places around random configurations: wherever the collision spheres
     (placed by our FK) are all clear of a probe, PyBullet finds no contact between the probe and the
     arm's collision meshes."""
@@ -200,7 +219,7 @@ def test_no_pybullet_contact_where_every_collision_sphere_is_clear(panda):
 
     pybullet, client, body, tree = panda
     kinematics = KinematicTree(tree, PANDA_ARM_JOINTS, held=PANDA_FINGERS)
-    spheres = link_spheres(tree, PANDA_SPHERES)
+    spheres = link_spheres(tree, PANDA_SPHERES, fit=fit)
     links = [kinematics.link_index(link) for link, (centers, _) in spheres.items() for _ in centers]
     local = np.concatenate([centers for centers, _ in spheres.values()])
     radii = np.concatenate([r for _, r in spheres.values()])

@@ -1,5 +1,6 @@
 """The posture RMP (``sb3_rmp2/rmp/posture.py``) and a robot file's ``[posture]``: read, checked,
-built into the URDF arm's graph, switched off, and absent from a description saved before it."""
+built into the URDF arm's graph, switched off, and absent from a description saved before it
+(which also keeps its axis-fitted spheres)."""
 
 from __future__ import annotations
 
@@ -100,14 +101,17 @@ def test_the_panda_graph_has_the_files_posture_and_it_changes_the_motion():
         assert not torch.allclose(actions[0][0], actions[1][0])  # away from the posture it pulls
 
 
-def test_a_description_saved_before_posture_existed_builds_no_posture_leaf():
+def test_a_description_saved_before_posture_and_sphere_fit_builds_its_old_graph():
     state = dict(vars(PANDA_SPEC.robot))
-    del state["posture"]
+    del state["posture"], state["sphere_fit"]
     old = object.__new__(type(PANDA_SPEC.robot))
     object.__setattr__(old, "__dict__", state)  # what unpickling a description of an older version gives
     old = pickle.loads(pickle.dumps(old))
-    assert old.posture == ()
-    assert URDFArmGraph(spec=dataclasses.replace(PANDA_SPEC, robot=old), goal_rmp="attractor").posture is None
+    assert old.posture == () and old.sphere_fit == "axis" and PANDA_SPEC.robot.sphere_fit == "cover"
+    specs = [dataclasses.replace(PANDA_SPEC, robot=robot) for robot in (old, PANDA_SPEC.robot)]
+    graphs = [URDFArmGraph(spec=spec, goal_rmp="attractor") for spec in specs]
+    assert graphs[0].posture is None
+    assert not torch.allclose(graphs[0].sphere_radii, graphs[1].sphere_radii)  # the spheres it was trained with
 
 
 def test_bad_posture_kwargs_name_the_joint_or_the_key():

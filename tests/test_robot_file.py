@@ -41,6 +41,7 @@ def write(tmp_path: Path, text: str) -> Path:
         (VALID.replace('["j1", "j2"]', '["j1", "j1"]'), "actuated_joints", "distinct"),
         (VALID.replace("tip = 1", "tip = 0"), "collision.spheres.tip", ">= 1"),
         (VALID.replace('["base", "tip"]', '["base"]'), "collision.self_collision_pairs", "pairs"),
+        (VALID.replace("[collision]", '[collision]\nsphere_fit = "tight"'), "collision.sphere_fit", "'cover', 'axis'"),
     ],
 )
 def test_a_bad_key_is_refused_with_the_file_and_the_key_named(tmp_path, text, key, expected):
@@ -54,6 +55,7 @@ def test_a_bad_key_is_refused_with_the_file_and_the_key_named(tmp_path, text, ke
 def test_a_missing_urdf_names_the_key_and_a_missing_file_is_not_found(tmp_path):
     path = write(tmp_path, VALID)
     assert read_robot_file(path, check_urdf=False).actuated_joints == ("j1", "j2")
+    assert read_robot_file(path, check_urdf=False).sphere_fit == "cover"  # a file's default
     with pytest.raises(RobotFileError, match="urdf"):
         read_robot_file(path)  # arm.urdf is not beside it
     with pytest.raises(FileNotFoundError, match=r"nothing\.toml"):

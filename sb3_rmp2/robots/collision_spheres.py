@@ -1,9 +1,12 @@
 """Collision spheres fitted to a link's collision geometry, so barrier RMPs can protect the link.
 
 For each link, points on the surface of its collision geometry (in the link frame: the vertices and
-a barycentric grid on every triangle) are split along their principal axis into ``count`` groups;
-each group's sphere is centred on the axis and is just large enough to contain every point of its
-group, plus ``margin`` (for the surface between the grid points). Meshes in any format trimesh reads
+a barycentric grid on every triangle) are split into ``count`` groups, and each group's sphere is
+just large enough to contain every point of its group, plus ``margin`` (for the surface between
+the grid points). Two ways to place the centres (a robot file's ``[collision] sphere_fit``):
+``"cover"`` by k-means on points inside the link, each surface point going to the nearest centre;
+``"axis"`` evenly along the points' principal axis (the first fit, which on the Panda's bulky links
+reaches twice as far outside the mesh). Meshes in any format trimesh reads
 (OBJ, STL, DAE, ...) and the URDF's primitives (box, cylinder, sphere, triangulated by trimesh) are
 treated alike. ``tests/test_kinematic_tree.py`` measures the coverage on a finer grid.
 """
@@ -11,14 +14,22 @@ treated alike. ``tests/test_kinematic_tree.py`` measures the coverage on a finer
 from __future__ import annotations
 
 import functools
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 
+from sb3_rmp2.envs.robot_file import SPHERE_FITS
 from sb3_rmp2.robots.urdf import CollisionGeometry, URDFTree
 
-__all__ = ["fit_spheres", "geometry_triangles", "link_spheres", "mesh_surface_points"]
+__all__ = [
+    "fit_spheres",
+    "fit_spheres_cover",
+    "geometry_triangles",
+    "interior_points",
+    "link_spheres",
+    "mesh_surface_points",
+]
 
 
 @functools.cache
@@ -78,15 +89,72 @@ def fit_spheres(vertices: np.ndarray, count: int, margin: float) -> tuple[np.nda
     return centers, radii + margin
 
 
+def interior_points(geometries: Sequence[CollisionGeometry], per_axis: int = 16) -> np.ndarray:
+    """Points inside a link's collision geometry ``(P, 3)``, link frame: the centres of a
+    ``per_axis``-cell grid over each geometry's bounding box that lie inside the geometry (its
+    convex hull where the mesh is not closed). No random sampling: the same link gives the same points."""
+    import trimesh
+
+    chunks = []
+    for geometry in geometries:
+        mesh = trimesh.Trimesh(*geometry_triangles(geometry), process=False)
+        if not mesh.is_watertight:  # inside/outside is not defined on an open mesh
+            mesh = mesh.convex_hull
+        low, high = mesh.bounds
+        fractions = (np.arange(per_axis) + 0.5) / per_axis
+        cells = [start + fractions * (stop - start) for start, stop in zip(low, high, strict=True)]
+        grid = np.stack(np.meshgrid(*cells, indexing="ij"), axis=-1).reshape(-1, 3)
+        inside = grid[mesh.contains(grid)]
+        chunks.append(inside if len(inside) else mesh.vertices.mean(axis=0, keepdims=True))
+    return np.concatenate(chunks)
+
+
+def fit_spheres_cover(
+    surface: np.ndarray, interior: np.ndarray, count: int, margin: float, iterations: int = 100
+) -> tuple[np.ndarray, np.ndarray]:
+    """``count`` spheres whose union contains every ``surface (P, 3)`` point (plus ``margin``),
+    centred by k-means on the ``interior (Q, 3)`` points: centres ``(count, 3)``, radii ``(count,)``.
+
+    Each centre sits in the middle of a part of the link's volume, and each surface point belongs
+    to the sphere of its nearest centre. For the Panda's links (not long along one axis) this
+    reaches about half as far outside the mesh as :func:`fit_spheres` with the same count
+    (docs/envs.md). The start is deterministic: the interior point nearest the mean, then each
+    next the point farthest from the centres so far."""
+    if count < 1 or margin < 0:
+        raise ValueError(f"fit_spheres_cover needs count >= 1 and margin >= 0, got count={count}, margin={margin}")
+    centers = [interior[np.linalg.norm(interior - interior.mean(axis=0), axis=1).argmin()]]
+    while len(centers) < min(count, len(interior)):
+        gaps = np.linalg.norm(interior[:, None] - np.asarray(centers)[None], axis=2).min(axis=1)
+        centers.append(interior[gaps.argmax()])
+    centers = np.asarray(centers, dtype=np.float64)
+    for _ in range(iterations):  # Lloyd's iterations
+        nearest = np.linalg.norm(interior[:, None] - centers[None], axis=2).argmin(axis=1)
+        moved = centers.copy()
+        for k in np.unique(nearest):
+            moved[k] = interior[nearest == k].mean(axis=0)
+        if np.allclose(moved, centers, atol=1e-9, rtol=0.0):
+            break
+        centers = moved
+    owner = np.linalg.norm(surface[:, None] - centers[None], axis=2).argmin(axis=1)
+    radii = np.array([np.linalg.norm(surface[owner == k] - centers[k], axis=1).max(initial=0.0) for k in range(len(centers))])
+    return centers, radii + margin
+
+
 def link_spheres(
-    tree: URDFTree, counts: Mapping[str, int], margin: float = 0.005, subdivisions: int = 4
+    tree: URDFTree, counts: Mapping[str, int], margin: float = 0.005, subdivisions: int = 4, fit: str = "axis"
 ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Spheres for each link named in ``counts`` (all its collision geometry together), in the link frame."""
+    """Spheres for each link named in ``counts`` (all its collision geometry together), in the link
+    frame, placed by ``fit``: ``"axis"`` (:func:`fit_spheres`) or ``"cover"`` (:func:`fit_spheres_cover`)."""
+    if fit not in SPHERE_FITS:
+        raise ValueError(f"fit must be one of {SPHERE_FITS}, got {fit!r}")
     spheres = {}
     for link, count in counts.items():
         geometries = tree.collisions.get(link, ())
         if not geometries:
             raise ValueError(f"link {link!r} of {tree.name!r} has no collision geometry to fit spheres to")
         points = np.concatenate([mesh_surface_points(geometry, subdivisions) for geometry in geometries])
-        spheres[link] = fit_spheres(points, count, margin)
+        if fit == "cover":
+            spheres[link] = fit_spheres_cover(points, interior_points(geometries), count, margin)
+        else:
+            spheres[link] = fit_spheres(points, count, margin)
     return spheres

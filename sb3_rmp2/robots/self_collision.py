@@ -90,7 +90,7 @@ def find_self_collision_pairs(robot: RobotDescription, samples: int = 2000, seed
                     contacts[sample, column[pair]] = True
     finally:
         env.close()
-    spheres = link_spheres(tree, dict(robot.spheres), margin=robot.sphere_margin)
+    spheres = link_spheres(tree, dict(robot.spheres), margin=robot.sphere_margin, fit=robot.sphere_fit)
     links = [link for link, (centers, _) in spheres.items() for _ in centers]
     centers = torch.cat([torch.as_tensor(c) for c, _ in spheres.values()]).reshape(-1, 3)
     radii = np.concatenate([r for _, r in spheres.values()])

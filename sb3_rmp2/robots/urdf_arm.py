@@ -99,7 +99,7 @@ class URDFArmGraph(ReachingGraph):
         try:
             self.kinematics = KinematicTree(tree, robot.actuated_joints, held=dict(robot.held_joints))
             counts = dict(robot.spheres) if sphere_counts is None else dict(sphere_counts)
-            spheres = link_spheres(tree, counts, margin=robot.sphere_margin)
+            spheres = link_spheres(tree, counts, margin=robot.sphere_margin, fit=robot.sphere_fit)
             self.kinematics.link_index(robot.end_effector)
         except (ValueError, KeyError) as error:
             raise ValueError(f"{robot.source}: {error}") from error
