@@ -109,7 +109,7 @@ _COLLISION_KEYS = {
 SPHERE_FITS = ("cover", "axis")
 """``[collision] sphere_fit``: how a link's spheres are placed (``sb3_rmp2.robots.collision_spheres``):
 ``"cover"`` (the default: centres by k-means on the link's volume) or ``"axis"`` (centres on its
-principal axis, the only fit before session 44)."""
+principal axis: the first fit, which saved models from before the key still use)."""
 
 
 class RobotFileError(ValueError):

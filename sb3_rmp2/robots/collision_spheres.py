@@ -119,7 +119,8 @@ def fit_spheres_cover(
     to the sphere of its nearest centre. For the Panda's links (not long along one axis) this
     reaches about half as far outside the mesh as :func:`fit_spheres` with the same count
     (docs/envs.md). The start is deterministic: the interior point nearest the mean, then each
-    next the point farthest from the centres so far."""
+    next the point farthest from the centres so far. With fewer than ``count`` interior points
+    (a geometry too thin for the grid of :func:`interior_points`) there are that many spheres."""
     if count < 1 or margin < 0:
         raise ValueError(f"fit_spheres_cover needs count >= 1 and margin >= 0, got count={count}, margin={margin}")
     centers = [interior[np.linalg.norm(interior - interior.mean(axis=0), axis=1).argmin()]]
