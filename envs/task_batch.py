@@ -25,6 +25,10 @@ class TaskRows:
         for field in fields(self):
             getattr(self, field.name)[index] = getattr(other, field.name)[0]
 
+    def row(self, index: int) -> TaskRows:
+        """Robot ``index``'s task as a batch of one (a copy)."""
+        return type(self)(**{field.name: getattr(self, field.name)[index : index + 1].copy() for field in fields(self)})
+
 
 @dataclass
 class Transition:

@@ -97,6 +97,13 @@ class TrainConfig:
     )
     n_envs: int = field(default=32, metadata={"help": "parallel environments (robots) per rollout"})
     n_steps: int = field(default=100, metadata={"help": "steps per environment per iteration (100 = one episode)"})
+    task_repeats: int = field(
+        default=1,
+        metadata={
+            "help": "robots per task (reaching envs): groups of this many robots run the same task in step, and NPG"
+            " takes each advantage relative to its group's (sibling_baseline); must divide --n-envs"
+        },
+    )
     seeds: list[int] | None = field(
         default=None, metadata={"help": "seeds, one run each", "default_text": "0; 0 to 7 with --preset paper-grid"}
     )
@@ -185,9 +192,11 @@ class TrainConfig:
             value = getattr(self, item.name)
             if allowed is not None and value not in allowed and not (value is None and item.default is None):
                 raise ValueError(f"--{item.name.replace('_', '-')} must be one of {allowed}, got {value!r}")
-        for name in ("iterations", "n_envs", "n_steps", "workers", "eval_episodes", "checkpoint_every"):
+        for name in ("iterations", "n_envs", "n_steps", "task_repeats", "workers", "eval_episodes", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
+        if self.n_envs % self.task_repeats:
+            raise ValueError(f"--task-repeats must divide --n-envs={self.n_envs}, got {self.task_repeats}")
         if self.eval_every < 0:
             raise ValueError(f"--eval-every must be >= 0, got {self.eval_every}")
         if self.timesteps is not None and self.timesteps < 1:

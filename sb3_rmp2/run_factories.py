@@ -71,8 +71,10 @@ def make_env(config: TrainConfig, seed: int, monitor_directory: Path | None = No
     monitor = None if monitor_directory is None else str(monitor_directory)
     env_kwargs = training_env_kwargs(config)
     if reaching_env_class(config.env) is None:
+        if config.task_repeats > 1:
+            raise ValueError(f"--task-repeats needs a reaching env (sb3_rmp2's batched vec env), got --env {config.env}")
         return make_vec_env(config.env, n_envs=config.n_envs, seed=seed, env_kwargs=env_kwargs, monitor_dir=monitor)
-    env = ReachingVecEnv.from_id(config.env, config.n_envs, **env_kwargs)
+    env = ReachingVecEnv.from_id(config.env, config.n_envs, task_repeats=config.task_repeats, **env_kwargs)
     env.seed(seed)
     return VecMonitor(env, filename=monitor)
 
@@ -111,6 +113,7 @@ def algorithm_settings(config: TrainConfig) -> dict[str, Any]:
             learning_rate=3e-3,
             step_size=config.step_size or (0.1 if config.policy == "rmp2" else 0.05),
             n_critic_updates=10,
+            sibling_baseline=config.task_repeats > 1,
         ),
         "ppo": dict(batch_size=min(400, batch), n_epochs=10, learning_rate=3e-4),
         "trpo": dict(batch_size=min(256, batch), target_kl=0.01),

@@ -60,13 +60,28 @@ class ReachingVecEnv(VecEnv):
     :param num_envs: number of robots N.
     :param max_episode_steps: truncation horizon; defaults to the task's horizon.
     :param render_mode: ``None`` or ``"rgb_array"``.
+    :param task_repeats: robots per task. With ``G > 1`` the robots come in groups of ``G``
+        consecutive ones (``0..G-1``, ``G..2G-1``, ...) that run the same task, drawn by the group's
+        first robot: their episodes start together and end together (a robot whose group-mate
+        terminates is truncated at that step), so a group's robots are at the same step of the same
+        task throughout, which :class:`sb3_rmp2.npg.NPG`'s ``sibling_baseline`` relies on. The other
+        robots' reset options and seeds' task draws are then unused; their random generators still
+        drive their own steps.
     """
 
     def __init__(
-        self, task: ReachingTask, num_envs: int, max_episode_steps: int | None = None, render_mode: str | None = None
+        self,
+        task: ReachingTask,
+        num_envs: int,
+        max_episode_steps: int | None = None,
+        render_mode: str | None = None,
+        task_repeats: int = 1,
     ) -> None:
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
+        if not isinstance(task_repeats, int) or task_repeats < 1 or num_envs % task_repeats:
+            raise ValueError(f"task_repeats must be a positive int that divides num_envs={num_envs}, got {task_repeats!r}")
+        self.task_repeats = task_repeats
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.task = task
@@ -90,12 +105,14 @@ class ReachingVecEnv(VecEnv):
         num_envs: int,
         max_episode_steps: int | None = None,
         render_mode: str | None = None,
+        task_repeats: int = 1,
         **arguments: Any,
     ) -> ReachingVecEnv:
         """The vec env of a registered reaching env id (``sb3_rmp2/PointReach-v0``, ...), with its
         registered arguments and ``max_episode_steps`` (unless given), and ``arguments`` on top."""
         task, registered_steps = reaching_task_of(env_id, **arguments)
-        return cls(task, num_envs, registered_steps if max_episode_steps is None else max_episode_steps, render_mode)
+        steps = registered_steps if max_episode_steps is None else max_episode_steps
+        return cls(task, num_envs, steps, render_mode, task_repeats)
 
     def robot_positions(self, observations: np.ndarray) -> np.ndarray:
         """Where each robot is, ``(n, size) -> (n, w)``: the point, or the arm's end effector."""
@@ -118,6 +135,8 @@ class ReachingVecEnv(VecEnv):
         transition = self.task.step(self.tasks, self._actions, self.generators)
         self.episode_steps += 1
         truncated = self.episode_steps >= self.max_episode_steps
+        if self.task_repeats > 1:  # a group's episodes end together
+            truncated |= np.repeat(transition.terminated.reshape(-1, self.task_repeats).any(axis=1), self.task_repeats)
         dones = transition.terminated | truncated
         observations = self.task.observe(self.tasks)
         infos: list[dict[str, Any]] = [
@@ -172,8 +191,13 @@ class ReachingVecEnv(VecEnv):
         return [False] * len(self._get_indices(indices))
 
     def _reset_robot(self, index: int, options: dict[str, Any] | None) -> np.ndarray:
-        """Draw robot ``index``'s next task and return its first observation ``(size,)``."""
-        task = self.task.sample(self.generators[index], options)
+        """Draw robot ``index``'s next task (or copy its group leader's, reset just before it) and
+        return its first observation ``(size,)``."""
+        leader = index - index % self.task_repeats
+        if leader == index:
+            task = self.task.sample(self.generators[index], options)
+        else:
+            task = self.tasks.row(leader)
         self.tasks.set_row(index, task)
         self.episode_steps[index] = 0
         observation = self.task.observe(task)

@@ -69,6 +69,9 @@ class NPG(OnPolicyAlgorithm):
     :param fisher_batch_size: observations used for Fisher-vector products (``None``: all).
     :param n_critic_updates: epochs of the value-function fit per iteration.
     :param normalize_advantage: normalise advantages per batch.
+    :param sibling_baseline: take each advantage relative to its task group's (the env must be a
+        :class:`sb3_rmp2.vec_env.ReachingVecEnv` with ``task_repeats > 1``; see
+        :class:`sb3_rmp2.npg.buffers.ValueTargetRolloutBuffer`'s ``sibling_group``).
     :param rollout_buffer_kwargs: extra arguments of the rollout buffer.
     """
 
@@ -98,6 +101,7 @@ class NPG(OnPolicyAlgorithm):
         fisher_batch_size: int | None = None,
         n_critic_updates: int = 5,
         normalize_advantage: bool = True,
+        sibling_baseline: bool = False,
         gradient_snr_chunks: int = 0,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -157,11 +161,29 @@ class NPG(OnPolicyAlgorithm):
         self.fisher_batch_size = fisher_batch_size
         self.n_critic_updates = n_critic_updates
         self.normalize_advantage = normalize_advantage
+        self.sibling_baseline = sibling_baseline
+        if sibling_baseline:
+            self.rollout_buffer_kwargs["sibling_group"] = self._task_repeats()
         # State of the adaptive rule, saved with the model.
         self.policy_updates = 0
         self.natural_moment = 0.0
         if _init_setup_model:
             self._setup_model()
+
+    def _task_repeats(self) -> int:
+        """Robots per task of the training env, for ``sibling_baseline``."""
+        repeats = None
+        if self.env is not None:
+            try:
+                repeats = self.env.get_attr("task_repeats")[0]
+            except AttributeError:
+                repeats = None
+        if not isinstance(repeats, int) or repeats < 2:
+            raise ValueError(
+                "sibling_baseline=True needs an env whose robots share tasks in groups (ReachingVecEnv(task_repeats >= 2), "
+                f"train.py --task-repeats), got task_repeats={repeats!r}"
+            )
+        return repeats
 
     def _setup_model(self) -> None:
         super()._setup_model()
