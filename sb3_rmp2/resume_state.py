@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 import torch
 
-__all__ = ["STATE_FILE", "capture_resume_state", "restore_resume_state"]
+__all__ = ["STATE_FILE", "capture_resume_state", "restore_resume_state", "set_wrapped_env_state", "wrapped_env_state"]
 
 STATE_FILE = "checkpoint_state.pkl"
 MONITOR_FIELDS = ("episode_returns", "episode_lengths", "episode_count")
@@ -56,14 +56,16 @@ def _wrapper_fields(layer) -> list[str]:
     return [name for cls in type(layer).__mro__ for name in WRAPPER_FIELDS.get(cls.__name__, ())]
 
 
-def _wrapped_env_state(env) -> dict[str, Any]:
+def wrapped_env_state(env) -> dict[str, Any]:
+    """One Gymnasium env's state (``env.unwrapped.get_state()``) and its wrappers' counters."""
     layers = [
         {name: copy.deepcopy(getattr(layer, name)) for name in _wrapper_fields(layer)} for layer in _wrapper_chain(env)[:-1]
     ]
     return {"wrappers": layers, "env": env.unwrapped.get_state()}
 
 
-def _set_wrapped_env_state(env, state: dict[str, Any]) -> None:
+def set_wrapped_env_state(env, state: dict[str, Any]) -> None:
+    """Restore what :func:`wrapped_env_state` gave."""
     for layer, fields in zip(_wrapper_chain(env)[:-1], state["wrappers"], strict=True):
         for name, value in fields.items():
             setattr(layer, name, copy.deepcopy(value))
@@ -71,21 +73,22 @@ def _set_wrapped_env_state(env, state: dict[str, Any]) -> None:
 
 
 def _env_state(env) -> dict[str, Any] | None:
-    """The state of ``VecMonitor(ReachingVecEnv)``, or of a ``DummyVecEnv`` whose envs can give
-    theirs (``get_state``: the robot files' PyBullet envs), or None for any other env."""
+    """The state of ``VecMonitor(ReachingVecEnv)`` (or of ``VecMonitor(TaskGroupVecEnv)``), or of a
+    ``DummyVecEnv`` whose envs can give theirs (``get_state``: the robot files' PyBullet envs), or
+    None for any other env."""
     inner = getattr(env, "venv", None)
     if inner is not None and hasattr(inner, "get_state"):
         return {"monitor": {name: copy.deepcopy(getattr(env, name)) for name in MONITOR_FIELDS}, "env": inner.get_state()}
     envs = getattr(env, "envs", None)
     if envs and all(hasattr(one.unwrapped, "get_state") for one in envs):
-        return {"envs": [_wrapped_env_state(one) for one in envs]}
+        return {"envs": [wrapped_env_state(one) for one in envs]}
     return None
 
 
 def _set_env_state(env, state: dict[str, Any]) -> None:
     if "envs" in state:
         for one, its_state in zip(env.envs, state["envs"], strict=True):
-            _set_wrapped_env_state(one, its_state)
+            set_wrapped_env_state(one, its_state)
         return
     env.venv.set_state(state["env"])
     for name, value in state["monitor"].items():

@@ -59,7 +59,8 @@ def training_env_kwargs(config: TrainConfig) -> dict[str, Any]:
 
 def make_env(config: TrainConfig, seed: int, monitor_directory: Path | None = None):
     """The training vector env (arguments: :func:`training_env_kwargs`): the native batched one for
-    reaching envs, SB3's make_vec_env otherwise. With ``monitor_directory``, the episodes are logged
+    reaching envs, SB3's make_vec_env otherwise (a :class:`~sb3_rmp2.task_group_vec_env.TaskGroupVecEnv`
+    in ``VecMonitor`` with ``--task-repeats`` above 1). With ``monitor_directory``, the episodes are logged
     there as SB3's monitors log them (``monitor.csv``, or ``<k>.monitor.csv`` per env of
     ``make_vec_env``), which RL Zoo's plots read.
     """
@@ -70,9 +71,15 @@ def make_env(config: TrainConfig, seed: int, monitor_directory: Path | None = No
 
     monitor = None if monitor_directory is None else str(monitor_directory)
     env_kwargs = training_env_kwargs(config)
+    if reaching_env_class(config.env) is None and config.task_repeats > 1:
+        import gymnasium as gym
+
+        from sb3_rmp2.task_group_vec_env import TaskGroupVecEnv
+
+        env = TaskGroupVecEnv([lambda: gym.make(config.env, **env_kwargs)] * config.n_envs, config.task_repeats)
+        env.seed(seed)
+        return VecMonitor(env, filename=monitor)
     if reaching_env_class(config.env) is None:
-        if config.task_repeats > 1:
-            raise ValueError(f"--task-repeats needs a reaching env (sb3_rmp2's batched vec env), got --env {config.env}")
         return make_vec_env(config.env, n_envs=config.n_envs, seed=seed, env_kwargs=env_kwargs, monitor_dir=monitor)
     env = ReachingVecEnv.from_id(config.env, config.n_envs, task_repeats=config.task_repeats, **env_kwargs)
     env.seed(seed)
@@ -113,7 +120,8 @@ def algorithm_settings(config: TrainConfig) -> dict[str, Any]:
             learning_rate=3e-3,
             step_size=config.step_size or (0.1 if config.policy == "rmp2" else 0.05),
             n_critic_updates=10,
-            sibling_baseline=config.task_repeats > 1,
+            # robots that share a task are each other's baseline (docs/learning.md, section 3)
+            **({"sibling_baseline": True} if config.task_repeats > 1 else {}),
         ),
         "ppo": dict(batch_size=min(400, batch), n_epochs=10, learning_rate=3e-4),
         "trpo": dict(batch_size=min(256, batch), target_kl=0.01),

@@ -215,15 +215,22 @@ class PointReachVecEnv(ReachingVecEnv):
         variant: str = "train",
         max_episode_steps: int | None = None,
         render_mode: str | None = None,
+        task_repeats: int = 1,
         **overrides: Any,
     ) -> None:
-        super().__init__(PointReachTask.from_arguments(variant=variant, **overrides), num_envs, max_episode_steps, render_mode)
+        task = PointReachTask.from_arguments(variant=variant, **overrides)
+        super().__init__(task, num_envs, max_episode_steps, render_mode, task_repeats)
 
 
 class PlanarArmVecEnv(ReachingVecEnv):
     """N planar arms; ``overrides``: fields of :class:`sb3_rmp2.envs.planar_arm_core.PlanarArmConfig`."""
 
     def __init__(
-        self, num_envs: int, max_episode_steps: int | None = None, render_mode: str | None = None, **overrides: Any
+        self,
+        num_envs: int,
+        max_episode_steps: int | None = None,
+        render_mode: str | None = None,
+        task_repeats: int = 1,
+        **overrides: Any,
     ) -> None:
-        super().__init__(PlanarArmTask.from_arguments(**overrides), num_envs, max_episode_steps, render_mode)
+        super().__init__(PlanarArmTask.from_arguments(**overrides), num_envs, max_episode_steps, render_mode, task_repeats)

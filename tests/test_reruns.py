@@ -54,6 +54,12 @@ def test_the_same_command_twice_gives_the_same_run_compiled(tmp_path):
     "env_options",
     [
         pytest.param([], id="point reach (native vec env)"),
+        pytest.param(["--task-repeats", "2"], id="point reach, robots sharing tasks"),
+        pytest.param(
+            ["--env", "sb3_rmp2/IiwaReach-v0", "--n-envs", "2", "--n-steps", "20", "--task-repeats", "2"],
+            id="iiwa, envs sharing tasks (TaskGroupVecEnv)",
+            marks=pytest.mark.slow,
+        ),
         # three PyBullet runs: ~40 s alone, more beside CI's other work
         pytest.param(
             ["--env", "sb3_rmp2/IiwaReach-v0", "--n-envs", "2", "--n-steps", "20"],
@@ -66,7 +72,7 @@ def test_a_resumed_run_logs_the_rows_of_an_uninterrupted_one(env_options, tmp_pa
     from sb3_rmp2.callbacks import AtomicCheckpointCallback
     from sb3_rmp2.plots import read_progress
 
-    if env_options:
+    if "--env" in env_options:
         pytest.importorskip("pybullet")
     options = [*TINY, "--iterations", "3", "--checkpoint-every", "1", "--eval-every", "0", *env_options]
     cli.main(["train", *options, "--out", str(tmp_path / "whole")])
