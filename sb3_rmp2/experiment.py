@@ -45,6 +45,9 @@ PAPER_GRID = dict(step_size=(0.01, 0.05, 0.1, 0.2), log_std_init=(-1.0, 0.0, 1.0
 RUN_INDEPENDENT_FIELDS = ("seeds", "workers", "resume", "overwrite", "progress_bar")
 """Settings that do not change what a run computes: a finished run is the same run without them."""
 
+FIELDS_ADDED_LATER = {"task_repeats": 1}
+"""Options newer than some saved runs: a ``config.json`` without the key was trained with this value."""
+
 
 def final_training_return(directory: Path) -> float:
     return training_returns(directory)["final_training_return"]
@@ -129,7 +132,9 @@ def finished_summary(directory: Path, config: TrainConfig, seed: int) -> dict[st
     saved = json.loads(saved_path.read_text())
     wanted = json.loads(json.dumps(dataclasses.asdict(config) | {"seed": seed}, default=str))
     differing = sorted(
-        key for key in wanted.keys() | saved.keys() if key not in RUN_INDEPENDENT_FIELDS and saved.get(key) != wanted.get(key)
+        key
+        for key in wanted.keys() | saved.keys()
+        if key not in RUN_INDEPENDENT_FIELDS and saved.get(key, FIELDS_ADDED_LATER.get(key)) != wanted.get(key)
     )
     if differing and not config.resume:
         raise RunDirectoryError(

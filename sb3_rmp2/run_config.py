@@ -97,11 +97,12 @@ class TrainConfig:
     )
     n_envs: int = field(default=32, metadata={"help": "parallel environments (robots) per rollout"})
     n_steps: int = field(default=100, metadata={"help": "steps per environment per iteration (100 = one episode)"})
-    task_repeats: int = field(
-        default=1,
+    task_repeats: int | None = field(
+        default=None,
         metadata={
-            "help": "robots per task (reaching envs): groups of this many robots run the same task in step, and NPG"
-            " takes each advantage relative to its group's (sibling_baseline); must divide --n-envs"
+            "help": "robots per task: groups of this many robots run the same task in step, and NPG takes each"
+            " advantage relative to its group's (sibling_baseline, docs/npg.md); must divide --n-envs",
+            "default_text": "1; 2 with --preset paper-learned",
         },
     )
     seeds: list[int] | None = field(
@@ -129,7 +130,7 @@ class TrainConfig:
         default=None,
         metadata={
             "help": "paper: the paper's 500 iterations and policy class (explicit options win); paper-learned: that,"
-            " re-parameterised to learn (graph learned, relative value features, rlfamily's NPG settings;"
+            " re-parameterised to learn (graph learned, relative value features, rlfamily's NPG settings, two robots per task;"
             " docs/learning.md); paper-grid (experiment only): paper, 8 seeds, and the neural net's grid of the"
             " paper's Fig. 2",
             "choices": ("paper", "paper-learned", "paper-grid"),
@@ -238,6 +239,7 @@ DEFAULTS: dict[str, Any] = dict(
     value_features="observation",
     step_size=None,
     gae_lambda=0.98,
+    task_repeats=1,
 )
 """The options a preset may set, at their values without one (the fields' default is None: unset).
 ``graph=None`` is the env's robot's default graph (``Robot.default_graph``), as for RMP2Policy."""
@@ -253,14 +255,21 @@ Fisher damping 0.1, TD(0.98) value targets. Its step size ``eta`` bounds the KL 
 ``eta^2`` where ours bounds it by ``eta^2 / 2``: the paper's 0.1 is our ``0.1 * sqrt(2)``."""
 
 PAPER_LEARNED_PRESET = PAPER_PRESET | dict(
-    graph="learned", value_features="relative", step_size=0.1 * math.sqrt(2), gae_lambda=0.95, algorithm_kwargs=RLFAMILY_NPG
+    graph="learned",
+    value_features="relative",
+    step_size=0.1 * math.sqrt(2),
+    gae_lambda=0.95,
+    task_repeats=2,
+    algorithm_kwargs=RLFAMILY_NPG,
 )
 """The paper's run (500 NPG iterations, sampled collision check, its damping) with what made its
 policy class learn (docs/learning.md): the ``"learned"`` graph (its goal RMP, and the paper's
 barrier made to coast when leaving and to brake half a step early), relative value features,
 rlfamily's NPG settings at the paper's step size, and GAE lambda 0.95: a critic error shared along an
 episode (the task the critic misjudges) enters an advantage with weight ``(1 - gamma) / (1 - gamma
-lambda)``, 0.34 at lambda 0.98 and 0.17 at 0.95 (docs/learning.md, section 3)."""
+lambda)``, 0.34 at lambda 0.98 and 0.17 at 0.95; and two robots per task, each the other's baseline
+(``task_repeats=2``, NPG's ``sibling_baseline``), which cancels that error instead of weighting it
+down (docs/learning.md, section 3)."""
 
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": PAPER_PRESET,

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import json
 import sys
 from pathlib import Path
 
@@ -145,6 +146,19 @@ def test_a_changed_run_is_refused_before_anything_runs(tmp_path):
         plan_experiment(dataclasses.replace(config, n_envs=3), ["npg-nn"])
     assert len(plan_experiment(dataclasses.replace(config, n_envs=3, resume=True), ["npg-nn"]).tasks) == 1
     assert len(plan_experiment(dataclasses.replace(config, n_envs=3, overwrite=True), ["npg-nn"]).tasks) == 1
+
+
+def test_a_run_saved_before_an_option_existed_reads_it_as_it_trained(tmp_path):
+    config = TrainConfig(out=str(tmp_path), policy="nn", iterations=1, n_envs=2, eval_episodes=2, progress_bar=False)
+    cli.main(["experiment", "--configs", "npg-nn", "--iterations", "1", "--n-envs", "2", "--eval-episodes", "2",
+              "--no-progress-bar", "--out", str(tmp_path)])  # fmt: skip
+    saved = next(tmp_path.glob("*/config.json"))
+    old = json.loads(saved.read_text())
+    del old["task_repeats"]  # as written before --task-repeats existed
+    saved.write_text(json.dumps(old))
+    assert plan_experiment(config, ["npg-nn"]).tasks == []  # finished, with task_repeats 1
+    with pytest.raises(RunDirectoryError, match="task_repeats"):
+        plan_experiment(dataclasses.replace(config, task_repeats=2), ["npg-nn"])
 
 
 def report_niceness(task) -> int:

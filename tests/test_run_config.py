@@ -21,6 +21,7 @@ def test_a_preset_fills_the_options_not_given_from_python():
         0.95,
     )
     assert config.gae_lambda == DEFAULTS["gae_lambda"] == 0.98
+    assert (learned.task_repeats, config.task_repeats) == (2, DEFAULTS["task_repeats"]) == (2, 1)
     assert learned.algorithm_kwargs == RLFAMILY_NPG
     assert TrainConfig(preset="paper-grid").seeds == list(range(8))
 
@@ -29,6 +30,7 @@ def test_a_given_option_wins_even_at_the_value_it_has_without_a_preset():
     assert TrainConfig(preset="paper", iterations=DEFAULTS["iterations"]).iterations == DEFAULTS["iterations"]
     assert TrainConfig(preset="paper", graph="residual").graph == "residual"
     assert TrainConfig(preset="paper-learned", gae_lambda=0.98).gae_lambda == 0.98
+    assert TrainConfig(preset="paper-learned", task_repeats=1).task_repeats == 1
 
 
 def test_a_json_option_given_with_a_preset_adds_to_the_presets_key_by_key():
