@@ -54,7 +54,8 @@ def test_the_same_command_twice_gives_the_same_run_compiled(tmp_path):
     "env_options",
     [
         pytest.param([], id="point reach (native vec env)"),
-        pytest.param(["--task-repeats", "2"], id="point reach, robots sharing tasks"),
+        # the native vec env keeps no state of its groups beyond its tasks: the slow set checks it
+        pytest.param(["--task-repeats", "2"], id="point reach, robots sharing tasks", marks=pytest.mark.slow),
         pytest.param(
             ["--env", "sb3_rmp2/IiwaReach-v0", "--n-envs", "2", "--n-steps", "20", "--task-repeats", "2"],
             id="iiwa, envs sharing tasks (TaskGroupVecEnv)",
