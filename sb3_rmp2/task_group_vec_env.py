@@ -17,7 +17,21 @@ import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
-__all__ = ["TaskGroupVecEnv"]
+from sb3_rmp2.resume_state import set_wrapped_env_state, wrapped_env_state
+
+__all__ = ["TaskGroupVecEnv", "check_task_repeats", "group_any"]
+
+
+def check_task_repeats(task_repeats: int, num_envs: int) -> None:
+    """Refuse a group size that is not a positive int dividing ``num_envs``."""
+    if not isinstance(task_repeats, int) or task_repeats < 1 or num_envs % task_repeats:
+        raise ValueError(f"task_repeats must be a positive int that divides num_envs={num_envs}, got {task_repeats!r}")
+
+
+def group_any(flags: np.ndarray, task_repeats: int) -> np.ndarray:
+    """``(N,) bool -> (N,) bool``: whether any env of each env's group of ``task_repeats``
+    consecutive ones has the flag."""
+    return np.repeat(flags.reshape(-1, task_repeats).any(axis=1), task_repeats)
 
 
 class TaskGroupVecEnv(DummyVecEnv):
@@ -36,10 +50,7 @@ class TaskGroupVecEnv(DummyVecEnv):
 
     def __init__(self, env_fns: Sequence[Callable[[], gym.Env]], task_repeats: int) -> None:
         super().__init__(list(env_fns))
-        if not isinstance(task_repeats, int) or task_repeats < 1 or self.num_envs % task_repeats:
-            raise ValueError(
-                f"task_repeats must be a positive int that divides num_envs={self.num_envs}, got {task_repeats!r}"
-            )
+        check_task_repeats(task_repeats, self.num_envs)
         self.task_repeats = task_repeats
         self.group_generator = np.random.default_rng()
 
@@ -62,13 +73,13 @@ class TaskGroupVecEnv(DummyVecEnv):
             self.buf_infos[index]["TimeLimit.truncated"] = truncated and not terminated
             last_observations.append(observation)
             self._save_obs(index, observation)
-        group_done = self.buf_dones.reshape(-1, self.task_repeats).any(axis=1)
-        for leader in np.flatnonzero(group_done) * self.task_repeats:
-            for index in range(leader, leader + self.task_repeats):
-                if not self.buf_dones[index]:  # cut short with its group
-                    self.buf_dones[index] = True
-                    self.buf_infos[index]["TimeLimit.truncated"] = True
-                self.buf_infos[index]["terminal_observation"] = last_observations[index]
+        group_done = group_any(self.buf_dones, self.task_repeats)
+        for index in np.flatnonzero(group_done & ~self.buf_dones):  # cut short with its group
+            self.buf_infos[index]["TimeLimit.truncated"] = True
+        self.buf_dones = group_done
+        for index in np.flatnonzero(group_done):
+            self.buf_infos[index]["terminal_observation"] = last_observations[index]
+        for leader in np.flatnonzero(group_done)[:: self.task_repeats]:
             self._reset_group(leader)
         return self._obs_from_buf(), np.copy(self.buf_rews), np.copy(self.buf_dones), copy.deepcopy(self.buf_infos)
 
@@ -89,16 +100,12 @@ class TaskGroupVecEnv(DummyVecEnv):
     def get_state(self) -> dict[str, Any]:
         """The group generator and every env's state with its wrappers' counters, for
         :meth:`set_state` (resuming a run, :mod:`sb3_rmp2.resume_state`; the envs must have ``get_state``)."""
-        from sb3_rmp2.resume_state import wrapped_env_state
-
         return {
             "group_generator": copy.deepcopy(self.group_generator.bit_generator.state),
             "envs": [wrapped_env_state(env) for env in self.envs],
         }
 
     def set_state(self, state: dict[str, Any]) -> None:
-        from sb3_rmp2.resume_state import set_wrapped_env_state
-
         self.group_generator.bit_generator.state = copy.deepcopy(state["group_generator"])
         for env, its_state in zip(self.envs, state["envs"], strict=True):
             set_wrapped_env_state(env, its_state)

@@ -24,6 +24,7 @@ from sb3_rmp2.envs.planar_arm import PlanarArmTask
 from sb3_rmp2.envs.point_reach import PointReachTask
 from sb3_rmp2.envs.reaching_task import ReachingEnv, ReachingTask
 from sb3_rmp2.envs.task_batch import check_actions
+from sb3_rmp2.task_group_vec_env import check_task_repeats, group_any
 
 __all__ = ["PlanarArmVecEnv", "PointReachVecEnv", "ReachingVecEnv", "reaching_env_class", "reaching_task_of"]
 
@@ -79,8 +80,7 @@ class ReachingVecEnv(VecEnv):
     ) -> None:
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
-        if not isinstance(task_repeats, int) or task_repeats < 1 or num_envs % task_repeats:
-            raise ValueError(f"task_repeats must be a positive int that divides num_envs={num_envs}, got {task_repeats!r}")
+        check_task_repeats(task_repeats, num_envs)
         self.task_repeats = task_repeats
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
@@ -136,7 +136,7 @@ class ReachingVecEnv(VecEnv):
         self.episode_steps += 1
         truncated = self.episode_steps >= self.max_episode_steps
         if self.task_repeats > 1:  # a group's episodes end together
-            truncated |= np.repeat(transition.terminated.reshape(-1, self.task_repeats).any(axis=1), self.task_repeats)
+            truncated |= group_any(transition.terminated, self.task_repeats)
         dones = transition.terminated | truncated
         observations = self.task.observe(self.tasks)
         infos: list[dict[str, Any]] = [
