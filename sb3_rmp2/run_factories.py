@@ -71,17 +71,16 @@ def make_env(config: TrainConfig, seed: int, monitor_directory: Path | None = No
 
     monitor = None if monitor_directory is None else str(monitor_directory)
     env_kwargs = training_env_kwargs(config)
-    if reaching_env_class(config.env) is None and config.task_repeats > 1:
+    if reaching_env_class(config.env) is not None:
+        env = ReachingVecEnv.from_id(config.env, config.n_envs, task_repeats=config.task_repeats, **env_kwargs)
+    elif config.task_repeats > 1:
         import gymnasium as gym
 
         from sb3_rmp2.task_group_vec_env import TaskGroupVecEnv
 
         env = TaskGroupVecEnv([lambda: gym.make(config.env, **env_kwargs)] * config.n_envs, config.task_repeats)
-        env.seed(seed)
-        return VecMonitor(env, filename=monitor)
-    if reaching_env_class(config.env) is None:
+    else:
         return make_vec_env(config.env, n_envs=config.n_envs, seed=seed, env_kwargs=env_kwargs, monitor_dir=monitor)
-    env = ReachingVecEnv.from_id(config.env, config.n_envs, task_repeats=config.task_repeats, **env_kwargs)
     env.seed(seed)
     return VecMonitor(env, filename=monitor)
 
