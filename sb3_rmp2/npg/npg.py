@@ -69,8 +69,9 @@ class NPG(OnPolicyAlgorithm):
     :param fisher_batch_size: observations used for Fisher-vector products (``None``: all).
     :param n_critic_updates: epochs of the value-function fit per iteration.
     :param normalize_advantage: normalise advantages per batch.
-    :param sibling_baseline: take each advantage relative to its task group's (the env must be a
-        :class:`sb3_rmp2.vec_env.ReachingVecEnv` with ``task_repeats > 1``; see
+    :param sibling_baseline: take each advantage relative to its task group's (the env must run
+        its tasks in groups: :class:`sb3_rmp2.vec_env.ReachingVecEnv` or
+        :class:`sb3_rmp2.task_group_vec_env.TaskGroupVecEnv` with ``task_repeats > 1``; see
         :class:`sb3_rmp2.npg.buffers.ValueTargetRolloutBuffer`'s ``sibling_group``).
     :param rollout_buffer_kwargs: extra arguments of the rollout buffer.
     """
@@ -172,12 +173,10 @@ class NPG(OnPolicyAlgorithm):
 
     def _task_repeats(self) -> int:
         """Robots per task of the training env, for ``sibling_baseline``."""
-        repeats = None
-        if self.env is not None:
-            try:
-                repeats = self.env.get_attr("task_repeats")[0]
-            except AttributeError:
-                repeats = None
+        try:
+            repeats = None if self.env is None else self.env.get_attr("task_repeats")[0]
+        except AttributeError:  # the envs have no groups
+            repeats = None
         if not isinstance(repeats, int) or repeats < 2:
             raise ValueError(
                 "sibling_baseline=True needs an env whose robots share tasks in groups (ReachingVecEnv(task_repeats >= 2), "
