@@ -67,10 +67,9 @@ def test_a_value_error_shared_by_the_group_cancels():
     advantages, the sibling baseline removes the shift."""
 
     def advantages(value_error: float) -> np.ndarray:
-        space = PointReachVecEnv(1).observation_space
-        buffer = ValueTargetRolloutBuffer(
-            3, space, PointReachVecEnv(1).action_space, gamma=0.9, gae_lambda=0.95, n_envs=2, sibling_group=2
-        )
+        env = PointReachVecEnv(1)
+        space = env.observation_space
+        buffer = ValueTargetRolloutBuffer(3, space, env.action_space, gamma=0.9, gae_lambda=0.95, n_envs=2, sibling_group=2)
         rewards = np.array([[-1.0, -2.0], [-1.0, -1.5], [-0.5, -1.0]])
         for step, reward in enumerate(rewards):
             starts = np.full(2, float(step == 0))
