@@ -35,7 +35,14 @@ def assert_same_run(first, second):
             assert a[key] == b[key], key
 
 
-@pytest.mark.parametrize("options", [["--policy", "rmp2"], ["--policy", "nn", "--algorithm", "ppo"]])
+@pytest.mark.parametrize(
+    "options",
+    [
+        # 24 s; in CI the resumed-run test below compares two runs of the rmp2 policy bit for bit
+        pytest.param(["--policy", "rmp2"], marks=pytest.mark.slow),
+        ["--policy", "nn", "--algorithm", "ppo"],
+    ],
+)
 def test_the_same_command_twice_gives_the_same_run(tmp_path, options):
     for out in ("a", "b"):
         cli.main(["train", *options, *TINY, "--out", str(tmp_path / out)])

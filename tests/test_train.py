@@ -80,6 +80,7 @@ def test_env_kwargs_reach_the_training_env_only(tmp_path):
     )
 
 
+@pytest.mark.slow  # 18 s; in CI, the killed-run test below and tests/test_reruns.py resume runs
 def test_resume_continues_from_the_checkpoint(tmp_path):
     cli.main(["train", "--iterations", "2", "--out", str(tmp_path), *TINY])
     (summary,) = cli.main(["train", "--iterations", "4", "--resume", "--out", str(tmp_path), *TINY])
