@@ -11,6 +11,7 @@ import torch
 
 from sb3_rmp2.envs.planar_arm import joint_positions, segment_distances
 from sb3_rmp2.envs.spec import PlanarArmSpec
+from sb3_rmp2.rmp.rmps import CollisionBarrier
 from sb3_rmp2.robots.planar_arm import PlanarArmGraph
 from sb3_rmp2.robots.planar_arm_kinematics import planar_arm_joint_positions
 from sb3_rmp2.robots.planar_arm_route import JointRouteAttractor, straight_joint_route, three_link_goal_configurations
@@ -130,20 +131,32 @@ def test_the_route_graphs_are_the_arms_and_the_prior_alone_has_no_weights():
 
     spec = gym.make("sb3_rmp2/PlanarArmReach-v0").unwrapped.task_spec
     robot = robot_for_spec(spec)
-    assert {"route", "route_attractor"} <= set(robot.graphs)
-    assert not list(robot.make_graph(spec, "route_attractor").parameters())
-    assert isinstance(robot.make_graph(spec, "route").joint_route, JointRouteAttractor)
+    assert {"route", "route_attractor", "route_scaled", "route_scaled_attractor"} <= set(robot.graphs)
+    for prior in ("route_attractor", "route_scaled_attractor"):
+        assert not list(robot.make_graph(spec, prior).parameters())
+    for graph in ("route", "route_scaled"):
+        assert isinstance(robot.make_graph(spec, graph).joint_route, JointRouteAttractor)
+    barriers = [module for module in robot.make_graph(spec, "route_scaled").modules() if isinstance(module, CollisionBarrier)]
+    assert barriers and all((b.length_scale, b.lookahead) == (0.3, 0.1) for b in barriers)
 
 
-@pytest.mark.parametrize("initialisation", range(2))
-def test_random_residual_weights_beside_the_route_never_collide(initialisation):
-    """The conformance suite's safety check for the ``"route"`` graph, eager (its 10 x 100 are slow)."""
+@pytest.mark.parametrize(
+    "graph, initialisation",
+    [  # 9 s each: one initialisation per barrier in CI
+        ("route", 0),
+        ("route_scaled", 0),
+        pytest.param("route", 1, marks=pytest.mark.slow),
+        pytest.param("route_scaled", 1, marks=pytest.mark.slow),
+    ],
+)
+def test_random_residual_weights_beside_the_route_never_collide(graph, initialisation):
+    """The conformance suite's safety check for the route graphs, eager (its 10 x 100 are slow)."""
     from stable_baselines3 import PPO
 
     from tests.test_robot_conformance import EPISODES, count_collisions
 
     torch.manual_seed(initialisation)
-    policy_kwargs = dict(graph="route", graph_kwargs=dict(compile_solve=False))
+    policy_kwargs = dict(graph=graph, graph_kwargs=dict(compile_solve=False))
     model = PPO("RMP2Policy", "sb3_rmp2/PlanarArmReach-v0", seed=initialisation, policy_kwargs=policy_kwargs)
     collided, finished = count_collisions(model, "sb3_rmp2/PlanarArmReach-v0", {}, seed=1000 + initialisation)
     assert finished == EPISODES

@@ -45,15 +45,18 @@ def test_barrier_is_diagonal_over_independent_distances():
     assert_symmetric_psd(M)
 
 
-@pytest.mark.parametrize("lookahead, coast", [(0.0, False), (0.1, False), (0.0, True), (0.05, True)])
+@pytest.mark.parametrize(
+    "lookahead, coast, length_scale",
+    [(0.0, False, 1.0), (0.1, False, 1.0), (0.0, True, 1.0), (0.05, True, 1.0), (0.05, False, 0.1)],
+)
 @pytest.mark.parametrize("dtype", [torch.float32, f64])
-def test_barrier_finite_at_edge_cases(dtype, lookahead, coast):
+def test_barrier_finite_at_edge_cases(dtype, lookahead, coast, length_scale):
     z = torch.tensor([[0.0], [-0.5], [-5.0], [1e-30], [0.3], [0.3], [0.3]], dtype=dtype)
     zd = torch.tensor([[-1.0], [0.0], [2.0], [-1.0], [1e30], [-1e30], [-math.inf]], dtype=dtype)
-    barrier = CollisionBarrier(lookahead=lookahead, coast_when_leaving=coast)
+    barrier = CollisionBarrier(lookahead=lookahead, coast_when_leaving=coast, length_scale=length_scale)
     M, f = barrier(z, zd)
     assert torch.isfinite(M).all() and torch.isfinite(f).all()
-    assert (M <= barrier.max_metric).all() and (M > 0).all()
+    assert (M <= barrier.max_metric / length_scale**2).all() and (M > 0).all()
     assert (f[:3] > 0).all(), "inside or on the obstacle the barrier pushes outwards"
 
 
@@ -68,6 +71,30 @@ def test_barrier_rejects_bad_constants():
         CollisionBarrier(epsilon=0.0)
     with pytest.raises(ValueError, match=r"lookahead=-0\.1"):
         CollisionBarrier(lookahead=-0.1)
+
+
+def test_barrier_with_a_length_scale_is_the_papers_on_scaled_distances_pulled_back():
+    s = 0.1
+    scaled, paper = CollisionBarrier(length_scale=s, lookahead=0.05), CollisionBarrier(lookahead=0.05)
+    z = torch.tensor([[0.1, 0.03, 0.5]], dtype=f64)
+    zd = torch.tensor([[-0.2, 0.1, 0.0]], dtype=f64)
+    M, f = scaled(z, zd)
+    M_unit, f_unit = paper(z / s, zd / s)
+    # the pullback through u = z / s: metric J^T M J = M / s^2, force J^T f = f / s
+    torch.testing.assert_close(M, M_unit / s**2, rtol=1e-12, atol=0)
+    torch.testing.assert_close(f, f_unit / s, rtol=1e-12, atol=0)
+    # 10 cm away, at rest: 0.2 / 1^4 / 0.01 = 20 instead of the paper's 0.2 / 0.1^4 = 2,000
+    at_rest = scaled(torch.tensor([[0.1]], dtype=f64), torch.tensor([[0.0]], dtype=f64))[0]
+    torch.testing.assert_close(at_rest, torch.tensor([[[20.0]]], dtype=f64), rtol=1e-12, atol=0)
+    unit = CollisionBarrier(length_scale=1.0)
+    for got, want in zip(unit(z, zd), CollisionBarrier()(z, zd), strict=True):
+        assert torch.equal(got, want)
+
+
+@pytest.mark.parametrize("length_scale", [0.0, -0.1, math.inf, math.nan, "0.1"])
+def test_barrier_rejects_a_length_scale_that_is_not_a_positive_number(length_scale):
+    with pytest.raises(ValueError, match="length_scale > 0"):
+        CollisionBarrier(length_scale=length_scale)
 
 
 def test_barrier_with_lookahead_reads_the_clearance_left_after_it_when_approaching():

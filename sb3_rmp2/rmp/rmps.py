@@ -9,6 +9,7 @@ switches a leaf off per sample.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import torch
@@ -66,6 +67,15 @@ class CollisionBarrier(nn.Module):
     instead of ``zd^2``: approaching is unchanged, and a leaving robot coasts. ``False`` (the
     default) is the paper's barrier.
 
+    With ``length_scale = s`` the formulas read distances in units of ``s`` metres: the barrier is
+    the RMP above on ``z / s``, pulled back to ``z`` (metric ``M(z / s, zd / s) / s^2``, force
+    ``f(z / s, zd / s) / s``; the guards, ``lookahead`` included, act on the scaled distance). It
+    is the paper's barrier for a world ``1 / s`` times bigger. Why: the paper sized it for the point
+    robot's 1 m obstacles, where its metric ``0.2 / z^4`` is 0.2 at 1 m; on the planar arm's
+    5–10 cm obstacles it is 2,000 at 10 cm, twenty times the end effector's, so a link 10–15 cm
+    from an obstacle outweighs the goal (docs/learning.md, section 8). ``s = 1`` (the default) is
+    the paper's barrier, to the last bit.
+
     :param epsilon: metric floor (paper: 0.2).
     :param alpha: potential gain (paper: 1e-5, which gives the ``4e-5`` of the formula).
     :param min_distance: smallest distance used in the formulas.
@@ -74,6 +84,7 @@ class CollisionBarrier(nn.Module):
     :param max_acceleration: clip value of ``|a|``.
     :param lookahead: seconds of approach at the current speed the barrier anticipates (>= 0).
     :param coast_when_leaving: drop the curvature term's push while the robot leaves the obstacle.
+    :param length_scale: metres per unit of distance in the formulas (> 0).
     """
 
     def __init__(
@@ -86,6 +97,7 @@ class CollisionBarrier(nn.Module):
         max_acceleration: float = 1e10,
         lookahead: float = 0.0,
         coast_when_leaving: bool = False,
+        length_scale: float = 1.0,
     ) -> None:
         super().__init__()
         if epsilon <= 0 or alpha < 0 or min_distance <= 0 or max_speed <= 0 or not lookahead >= 0:
@@ -93,6 +105,9 @@ class CollisionBarrier(nn.Module):
                 "CollisionBarrier needs epsilon > 0, alpha >= 0, min_distance > 0, max_speed > 0 and lookahead >= 0, got "
                 f"epsilon={epsilon}, alpha={alpha}, min_distance={min_distance}, max_speed={max_speed}, lookahead={lookahead}"
             )
+        if not (isinstance(length_scale, (int, float)) and math.isfinite(length_scale) and length_scale > 0):
+            raise ValueError(f"CollisionBarrier needs length_scale > 0 (metres), got {length_scale!r}")
+        self.length_scale = float(length_scale)
         self.lookahead = lookahead
         self.coast_when_leaving = coast_when_leaving
         self.epsilon = epsilon
@@ -109,6 +124,14 @@ class CollisionBarrier(nn.Module):
 
     def diagonal_rmp(self, z: torch.Tensor, zd: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """:meth:`forward` with the metric as its diagonal ``(B, m)`` (what the solver calls)."""
+        scale = self.length_scale
+        if scale != 1.0:  # the paper's barrier takes the unscaled path, bit for bit
+            metric, force = self._unit_rmp(z / scale, zd / scale)
+            return metric / scale**2, force / scale
+        return self._unit_rmp(z, zd)
+
+    def _unit_rmp(self, z: torch.Tensor, zd: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The formulas of the class docstring on distances in their own units."""
         speed = zd.clamp(-self.max_speed, self.max_speed)
         approach = speed.clamp(max=0.0)  # min(0, zd)
         distance = (z + self.lookahead * approach if self.lookahead else z).clamp(min=self.min_distance)

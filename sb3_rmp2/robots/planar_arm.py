@@ -23,6 +23,7 @@ from sb3_rmp2.robots.reaching import ReachingGraph, goal_features, obstacle_feat
 from sb3_rmp2.robots.registry import Robot, register_robot
 
 __all__ = [
+    "ARM_BARRIER",
     "ARM_TUNED_ATTRACTOR",
     "PLANAR_ARM_GRAPHS",
     "ROUTE_BARRIER",
@@ -50,6 +51,16 @@ beside the route collided in 7 of 8,000 fresh evaluation episodes with the paper
 its joints at the 1 rad/s limit, and in none with this one; the route prior alone in 1 of 1,500
 validation, test and fresh episodes with it, none without (docs/results.md)."""
 
+ARM_BARRIER = dict(lookahead=0.1, length_scale=0.3)
+"""A barrier sized for the arm: the paper's, with distances read in units of 0.3 m and braking one
+step (0.1 s) early. The paper's metric ``0.2 / z^4`` was sized for the point robot's 1 m obstacles;
+at the arm's 10 cm it is 2,000, twenty times the end effector's 100, and links 10–15 cm from an
+obstacle held the arm off its goal (docs/learning.md, section 8). Chosen on validation tasks and
+random residual weights (length scales 0.1–0.5, lookaheads 0.05 and 0.1): beside the route,
+91.75 % of 400 and 91.7 % of 1,000 validation tasks, none collided (85.2 % of the 1,000 with
+:data:`ROUTE_BARRIER`), and none of 400 episodes with random residual weights; at 0.2, 1 of 100
+random-weight episodes collided, and with a 0.05 s lookahead 5 of the 1,000 validation ones."""
+
 PLANAR_ARM_GRAPHS: dict[str, dict] = {
     "paper": {},
     "residual": dict(goal_rmp="residual", goal_rmp_kwargs=dict(prior_kwargs=ARM_TUNED_ATTRACTOR)),
@@ -63,11 +74,21 @@ PLANAR_ARM_GRAPHS: dict[str, dict] = {
     "route_attractor": dict(
         goal_rmp="attractor", goal_rmp_kwargs=ARM_TUNED_ATTRACTOR, joint_route=True, barrier_kwargs=ROUTE_BARRIER
     ),
+    "route_scaled": dict(
+        goal_rmp="residual",
+        goal_rmp_kwargs=dict(prior_kwargs=ARM_TUNED_ATTRACTOR),
+        joint_route=True,
+        barrier_kwargs=ARM_BARRIER,
+    ),
+    "route_scaled_attractor": dict(
+        goal_rmp="attractor", goal_rmp_kwargs=ARM_TUNED_ATTRACTOR, joint_route=True, barrier_kwargs=ARM_BARRIER
+    ),
 }
 """``PlanarArmGraph`` arguments by name: the paper-style learned goal RMP at the end effector, a
 learned residual on :data:`ARM_TUNED_ATTRACTOR`, or that attractor alone (barriers, damping and
 velocity cap as in :class:`PlanarArmGraph`); ``"route"`` and ``"route_attractor"``: the residual and
-the attractor with a :class:`JointRouteAttractor` beside them and :data:`ROUTE_BARRIER` (issue 33)."""
+the attractor with a :class:`JointRouteAttractor` beside them and :data:`ROUTE_BARRIER` (issue 33);
+``"route_scaled"`` and ``"route_scaled_attractor"``: the same with :data:`ARM_BARRIER`."""
 
 
 def planar_arm_graph(
