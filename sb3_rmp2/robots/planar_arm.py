@@ -61,28 +61,17 @@ random residual weights (length scales 0.1–0.5, lookaheads 0.05 and 0.1): besi
 :data:`ROUTE_BARRIER`), and none of 400 episodes with random residual weights; at 0.2, 1 of 100
 random-weight episodes collided, and with a 0.05 s lookahead 5 of the 1,000 validation ones."""
 
+_RESIDUAL = dict(goal_rmp="residual", goal_rmp_kwargs=dict(prior_kwargs=ARM_TUNED_ATTRACTOR))
+_ATTRACTOR = dict(goal_rmp="attractor", goal_rmp_kwargs=ARM_TUNED_ATTRACTOR)
+
 PLANAR_ARM_GRAPHS: dict[str, dict] = {
     "paper": {},
-    "residual": dict(goal_rmp="residual", goal_rmp_kwargs=dict(prior_kwargs=ARM_TUNED_ATTRACTOR)),
-    "attractor": dict(goal_rmp="attractor", goal_rmp_kwargs=ARM_TUNED_ATTRACTOR),
-    "route": dict(
-        goal_rmp="residual",
-        goal_rmp_kwargs=dict(prior_kwargs=ARM_TUNED_ATTRACTOR),
-        joint_route=True,
-        barrier_kwargs=ROUTE_BARRIER,
-    ),
-    "route_attractor": dict(
-        goal_rmp="attractor", goal_rmp_kwargs=ARM_TUNED_ATTRACTOR, joint_route=True, barrier_kwargs=ROUTE_BARRIER
-    ),
-    "route_scaled": dict(
-        goal_rmp="residual",
-        goal_rmp_kwargs=dict(prior_kwargs=ARM_TUNED_ATTRACTOR),
-        joint_route=True,
-        barrier_kwargs=ARM_BARRIER,
-    ),
-    "route_scaled_attractor": dict(
-        goal_rmp="attractor", goal_rmp_kwargs=ARM_TUNED_ATTRACTOR, joint_route=True, barrier_kwargs=ARM_BARRIER
-    ),
+    "residual": _RESIDUAL,
+    "attractor": _ATTRACTOR,
+    "route": dict(_RESIDUAL, joint_route=True, barrier_kwargs=ROUTE_BARRIER),
+    "route_attractor": dict(_ATTRACTOR, joint_route=True, barrier_kwargs=ROUTE_BARRIER),
+    "route_scaled": dict(_RESIDUAL, joint_route=True, barrier_kwargs=ARM_BARRIER),
+    "route_scaled_attractor": dict(_ATTRACTOR, joint_route=True, barrier_kwargs=ARM_BARRIER),
 }
 """``PlanarArmGraph`` arguments by name: the paper-style learned goal RMP at the end effector, a
 learned residual on :data:`ARM_TUNED_ATTRACTOR`, or that attractor alone (barriers, damping and
