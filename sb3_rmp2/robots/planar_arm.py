@@ -72,12 +72,16 @@ PLANAR_ARM_GRAPHS: dict[str, dict] = {
     "route_attractor": dict(_ATTRACTOR, joint_route=True, barrier_kwargs=ROUTE_BARRIER),
     "route_scaled": dict(_RESIDUAL, joint_route=True, barrier_kwargs=ARM_BARRIER),
     "route_scaled_attractor": dict(_ATTRACTOR, joint_route=True, barrier_kwargs=ARM_BARRIER),
+    "route_grid": dict(_RESIDUAL, joint_route=True, joint_route_kwargs=dict(grid=True), barrier_kwargs=ARM_BARRIER),
+    "route_grid_attractor": dict(_ATTRACTOR, joint_route=True, joint_route_kwargs=dict(grid=True), barrier_kwargs=ARM_BARRIER),
 }
 """``PlanarArmGraph`` arguments by name: the paper-style learned goal RMP at the end effector, a
 learned residual on :data:`ARM_TUNED_ATTRACTOR`, or that attractor alone (barriers, damping and
 velocity cap as in :class:`PlanarArmGraph`); ``"route"`` and ``"route_attractor"``: the residual and
 the attractor with a :class:`JointRouteAttractor` beside them and :data:`ROUTE_BARRIER` (issue 33);
-``"route_scaled"`` and ``"route_scaled_attractor"``: the same with :data:`ARM_BARRIER`."""
+``"route_scaled"`` and ``"route_scaled_attractor"``: the same with :data:`ARM_BARRIER`;
+``"route_grid"`` and ``"route_grid_attractor"``: those, with the route following a
+:class:`~sb3_rmp2.robots.planar_arm_grid.JointGridField` where no straight one is clear."""
 
 
 def planar_arm_graph(

@@ -17,6 +17,10 @@ towards a goal configuration the arm can reach on a straight, collision-free lin
    configurations are checked along their way (the cost of the check is in its batch size).
 3. **Pull.** The shortest clear route (in summed joint angle) sets the attractor's offset; where no
    route is clear the leaf is switched off (metric and force zero), which leaves the prior as it was.
+4. **Grid** (``grid=True``, off by default). Where no straight route is clear, the offset to the
+   waypoint of a :class:`~sb3_rmp2.robots.planar_arm_grid.JointGridField`: a breadth-first search
+   over a grid of joint angles, from the arm's cell to a clear goal configuration's, a few cells
+   ahead; the leaf is switched off only where the grid has no path either.
 
 The route is chosen again at every call from the current state, under ``no_grad`` (the choice
 itself is not differentiated, as the detour's target, :mod:`sb3_rmp2.rmp.detour`); the offset's
@@ -36,58 +40,13 @@ import torch
 from torch import nn
 
 from sb3_rmp2.rmp.rmps import GoalAttractor
-from sb3_rmp2.rmp.taskmaps import distance_to_circles
-from sb3_rmp2.robots.planar_arm_kinematics import planar_arm_joint_positions, planar_arm_link_points
+from sb3_rmp2.robots.planar_arm_configurations import link_clearances, three_link_goal_configurations, wrap_angles
+from sb3_rmp2.robots.planar_arm_grid import JointGridField
 
 __all__ = ["JointRouteAttractor", "straight_joint_route", "three_link_goal_configurations", "wrap_angles"]
 
 # Cost that marks a route as blocked: far above any route's length (3 joints, at most 2 pi + pi + pi).
 _BLOCKED = 1e6
-
-
-def wrap_angles(angles: torch.Tensor) -> torch.Tensor:
-    """Angles wrapped to ``[-pi, pi)``, as the arm's env keeps them (``sb3_rmp2.envs.planar_arm_core.wrap_angles``
-    is its numpy twin: the envs do not import torch)."""
-    return torch.remainder(angles + math.pi, 2 * math.pi) - math.pi
-
-
-def three_link_goal_configurations(
-    goal: torch.Tensor, link_lengths: torch.Tensor, orientations: int
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """Joint angles that put a three-link arm's end effector on ``goal``, for a ring of last-link directions.
-
-    :param goal: ``(B, 2)``. :param link_lengths: ``(3,)``. :param orientations: directions of the
-        last link, evenly spaced over the circle.
-    :return: configurations ``(B, 2 * orientations, 3)`` (wrapped; elbow-up ones first) and
-        ``(B, 2 * orientations)`` bool, True where the wrist is within the first two links' reach.
-    """
-    l1, l2, l3 = link_lengths.to(goal.dtype).unbind()
-    phi = torch.arange(orientations, dtype=goal.dtype, device=goal.device) * (2 * math.pi / orientations)
-    wrist = goal.unsqueeze(1) - l3 * torch.stack((torch.cos(phi), torch.sin(phi)), dim=-1)  # (B, O, 2)
-    cos_elbow = ((wrist * wrist).sum(-1) - l1 * l1 - l2 * l2) / (2 * l1 * l2)
-    reachable = cos_elbow.abs() <= 1.0
-    cos_elbow = cos_elbow.clamp(-1.0, 1.0)
-    configurations = []
-    for sign in (1.0, -1.0):
-        elbow = sign * torch.acos(cos_elbow)
-        shoulder = torch.atan2(wrist[..., 1], wrist[..., 0]) - torch.atan2(l2 * torch.sin(elbow), l1 + l2 * torch.cos(elbow))
-        configurations.append(wrap_angles(torch.stack((shoulder, elbow, phi - shoulder - elbow), dim=-1)))
-    return torch.cat(configurations, dim=1), torch.cat((reachable, reachable), dim=1)
-
-
-def _clearances(
-    configurations: torch.Tensor, link_lengths: torch.Tensor, fractions: torch.Tensor, centers, radii, active
-) -> torch.Tensor:
-    """Smallest clearance of the links' points to the active obstacles: ``(B, C, 3)`` -> ``(B, C)``."""
-    batch, count, joints = configurations.shape
-    flat = configurations.reshape(batch * count, joints)
-    points = planar_arm_link_points(planar_arm_joint_positions(flat, link_lengths), fractions)  # (B C, P, 2)
-    distances = distance_to_circles(
-        points, centers.repeat_interleave(count, dim=0), radii.repeat_interleave(count, dim=0)
-    )  # (B C, P, K)
-    free = torch.full_like(distances, math.inf)
-    distances = torch.where(active.repeat_interleave(count, dim=0).unsqueeze(1), distances, free)
-    return distances.amin(dim=(1, 2)).reshape(batch, count)
 
 
 def straight_joint_route(
@@ -121,7 +80,7 @@ def straight_joint_route(
     fractions = torch.arange(1, points_per_link + 1, dtype=dtype, device=device) / points_per_link
     scene = (lengths, fractions, centers, radii, active)
     targets, reachable = three_link_goal_configurations(goal, lengths, orientations)
-    end_clear = reachable & (_clearances(targets, *scene) >= margin)  # (B, C)
+    end_clear = reachable & (link_clearances(targets, *scene) >= margin)  # (B, C)
     short_way = wrap_angles(targets - q.unsqueeze(1))  # (B, C, 3)
     long_way = short_way.clone()
     long_way[..., 0] -= torch.sign(short_way[..., 0]) * 2 * math.pi
@@ -133,7 +92,7 @@ def straight_joint_route(
     offsets = offsets.gather(1, order.unsqueeze(-1).expand(-1, -1, 3))  # (B, k, 3)
     steps = torch.arange(1, samples + 1, dtype=dtype, device=device) / samples
     along = q[:, None, None] + steps.view(1, 1, -1, 1) * offsets.unsqueeze(2)  # (B, k, S, 3)
-    path_clear = _clearances(along.reshape(batch, k * samples, 3), *scene).reshape(batch, k, samples)
+    path_clear = link_clearances(along.reshape(batch, k * samples, 3), *scene).reshape(batch, k, samples)
     clear = (cost < _BLOCKED) & (path_clear.amin(dim=-1) >= margin)
     best = (cost + torch.where(clear, 0.0, _BLOCKED)).argmin(dim=1)
     found = clear.any(dim=1)
@@ -156,6 +115,8 @@ class JointRouteAttractor(nn.Module):
     :param margin: clearance the route keeps (metres). :param orientations: last-link directions
         tried. :param samples: configurations checked along a route. :param points_per_link:
         points checked on each link. :param candidates: routes checked along their way.
+    :param grid: where no straight route is clear, follow a :class:`JointGridField` (``True``: its
+        defaults; a dict: its arguments; ``False``: switch the leaf off there).
     """
 
     def __init__(
@@ -169,8 +130,14 @@ class JointRouteAttractor(nn.Module):
         samples: int = 8,
         points_per_link: int = 3,
         candidates: int = 12,
+        grid: bool | dict = False,
     ) -> None:
         super().__init__()
+        if not isinstance(grid, (bool, dict)):
+            raise ValueError(
+                f"JointRouteAttractor needs grid to be a bool or a dict of JointGridField's arguments, got {grid!r}"
+            )
+        self.grid = JointGridField(**grid) if isinstance(grid, dict) else (JointGridField() if grid else None)
         counts = (("orientations", orientations), ("samples", samples), ("points_per_link", points_per_link))
         for name, value in (*counts, ("candidates", candidates)):
             if not isinstance(value, int) or value < 1:
@@ -194,8 +161,20 @@ class JointRouteAttractor(nn.Module):
             result = straight_joint_route(
                 *inputs, link_lengths, self.margin, self.orientations, self.samples, self.points_per_link, self.candidates
             )
+            if self.grid is not None and not bool(result[1].all()):
+                result = self._grid_where_blocked(result, inputs, link_lengths)
         self._last = (tuple(t.clone() for t in inputs), result)
         return result
+
+    def _grid_where_blocked(self, straight, inputs, link_lengths) -> tuple[torch.Tensor, torch.Tensor]:
+        """The grid's waypoint offsets in the rows where no straight route is clear."""
+        offset, found = straight
+        blocked = (~found).nonzero().squeeze(1)
+        grid_offset, grid_found = self.grid.waypoint(*(t[blocked] for t in inputs), link_lengths)
+        offset, found = offset.clone(), found.clone()
+        offset[blocked] = grid_offset.to(offset.dtype)
+        found[blocked] = grid_found
+        return offset, found
 
     def bind_scene(
         self, goal: torch.Tensor, centers: torch.Tensor, radii: torch.Tensor, active: torch.Tensor, link_lengths: torch.Tensor
