@@ -166,6 +166,9 @@ class JointRouteAttractor(nn.Module):
         self._last = (tuple(t.clone() for t in inputs), result)
         return result
 
+    # Run eagerly inside a compiled solve: the search's loop length depends on the data, and its
+    # cache is keyed on tensor bytes, both graph breaks that a compile would retrace.
+    @torch.compiler.disable
     def _grid_where_blocked(self, straight, inputs, link_lengths) -> tuple[torch.Tensor, torch.Tensor]:
         """The grid's waypoint offsets in the rows where no straight route is clear."""
         offset, found = straight
