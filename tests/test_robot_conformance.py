@@ -160,8 +160,9 @@ def count_collisions(model: PPO, eval_id: str, arguments: dict, seed: int) -> tu
 
 # The arm's route graph searches joint-space routes at every step (~10 s eager for 100 episodes, and
 # the solve then compiles: 190 s for one initialisation on a loaded 2-core machine), so its 10 x 100
-# are in the slow set; tests/test_planar_arm_route.py runs 2 x 100 of it eagerly in CI.
-SLOW_SAFETY_GRAPHS = {("sb3_rmp2/PlanarArmReach-v0", "route")}
+# are in the slow set; tests/test_planar_arm_route.py runs 2 x 100 of it eagerly in CI. The same
+# for its grid search (route_grid), which tests/test_planar_arm_route.py runs 1 x 100 of in CI.
+SLOW_SAFETY_GRAPHS = {("sb3_rmp2/PlanarArmReach-v0", "route"), ("sb3_rmp2/PlanarArmReach-v0", "route_grid")}
 SAFETY_CASES = [
     pytest.param(eval_id, arguments, graph, marks=[pytest.mark.slow] if (eval_id, graph) in SLOW_SAFETY_GRAPHS else [])
     for eval_id, arguments in EVALUATION
