@@ -30,6 +30,7 @@ from collections import OrderedDict
 
 import torch
 
+from sb3_rmp2.envs.checks import at_least, check_fields, integer
 from sb3_rmp2.robots.planar_arm_configurations import link_clearances, three_link_goal_configurations, wrap_angles
 from sb3_rmp2.robots.planar_arm_kinematics import planar_arm_joint_positions, planar_arm_link_points
 
@@ -37,6 +38,16 @@ __all__ = ["UNREACHABLE", "JointGridField"]
 
 # A field value: no path from this cell to a goal cell (uint8; paths are capped one step below).
 UNREACHABLE = 255
+
+
+_ARGUMENT_RULES = {
+    "cells": integer(4),
+    "margin": at_least(0.0),
+    "points_per_link": integer(1),
+    "orientations": integer(1),
+    "lookahead": integer(1),
+    "cache_size": integer(1),
+}
 
 
 def _offsets(radius: int) -> torch.Tensor:
@@ -65,14 +76,10 @@ class JointGridField:
         lookahead: int = 2,
         cache_size: int = 4096,
     ) -> None:
-        counts = (("cells", cells, 4), ("points_per_link", points_per_link, 1), ("orientations", orientations, 1))
-        for name, value, least in (*counts, ("lookahead", lookahead, 1), ("cache_size", cache_size, 1)):
-            if not isinstance(value, int) or value < least:
-                raise ValueError(f"JointGridField needs {name} to be an int >= {least}, got {value!r}")
-        if not margin >= 0:
-            raise ValueError(f"JointGridField needs margin >= 0 (metres), got {margin!r}")
-        self.cells, self.margin, self.points_per_link = cells, float(margin), points_per_link
+        self.cells, self.margin, self.points_per_link = cells, margin, points_per_link
         self.orientations, self.lookahead, self.cache_size = orientations, lookahead, cache_size
+        check_fields(self, _ARGUMENT_RULES)
+        self.margin = float(margin)
         self._cache: OrderedDict[bytes, torch.Tensor] = OrderedDict()
         self._link_points: tuple[tuple, list[torch.Tensor]] | None = None
 

@@ -39,6 +39,7 @@ import math
 import torch
 from torch import nn
 
+from sb3_rmp2.envs.checks import at_least, check_fields, integer
 from sb3_rmp2.rmp.rmps import GoalAttractor
 from sb3_rmp2.robots.planar_arm_configurations import link_clearances, three_link_goal_configurations, wrap_angles
 from sb3_rmp2.robots.planar_arm_grid import JointGridField
@@ -47,6 +48,14 @@ __all__ = ["JointRouteAttractor", "straight_joint_route", "three_link_goal_confi
 
 # Cost that marks a route as blocked: far above any route's length (3 joints, at most 2 pi + pi + pi).
 _BLOCKED = 1e6
+
+_ARGUMENT_RULES = {
+    "margin": at_least(0.0),
+    "orientations": integer(1),
+    "samples": integer(1),
+    "points_per_link": integer(1),
+    "candidates": integer(1),
+}
 
 
 def straight_joint_route(
@@ -138,15 +147,10 @@ class JointRouteAttractor(nn.Module):
                 f"JointRouteAttractor needs grid to be a bool or a dict of JointGridField's arguments, got {grid!r}"
             )
         self.grid = JointGridField(**grid) if isinstance(grid, dict) else (JointGridField() if grid else None)
-        counts = (("orientations", orientations), ("samples", samples), ("points_per_link", points_per_link))
-        for name, value in (*counts, ("candidates", candidates)):
-            if not isinstance(value, int) or value < 1:
-                raise ValueError(f"JointRouteAttractor needs {name} to be an int >= 1, got {value!r}")
-        if not margin >= 0:
-            raise ValueError(f"JointRouteAttractor needs margin >= 0 (metres), got {margin!r}")
-        self.attractor = GoalAttractor(w_u=weight, w_l=weight, alpha=alpha, eta=eta, gain=gain)
         self.margin, self.orientations, self.samples = margin, orientations, samples
         self.points_per_link, self.candidates = points_per_link, candidates
+        check_fields(self, _ARGUMENT_RULES)
+        self.attractor = GoalAttractor(w_u=weight, w_l=weight, alpha=alpha, eta=eta, gain=gain)
         self._last: tuple[tuple[torch.Tensor, ...], tuple[torch.Tensor, torch.Tensor]] | None = None
 
     def route(self, q, goal, centers, radii, active, link_lengths) -> tuple[torch.Tensor, torch.Tensor]:
