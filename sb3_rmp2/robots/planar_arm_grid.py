@@ -56,6 +56,10 @@ def _offsets(radius: int) -> torch.Tensor:
     return torch.stack(torch.meshgrid(steps, steps, steps, indexing="ij"), dim=-1).reshape(-1, 3)
 
 
+_WITHIN_TWO = _offsets(2)  # (125, 3): where the arm's own cell is not free
+_NEIGHBOURS = _offsets(1)  # (27, 3): a step down the field (the cell itself included)
+
+
 class JointGridField:
     """Breadth-first cost-to-go over a ``cells^3`` grid of a three-link arm's joint angles.
 
@@ -214,11 +218,11 @@ class JointGridField:
         rows = torch.arange(q.shape[0], device=q.device)
         start = self.cell_of(q.detach())
         # The arm may sit in a cell nearer than the margin: the best cell within two of it.
-        candidates = start.unsqueeze(1) + _offsets(2).to(q.device)
+        candidates = start.unsqueeze(1) + _WITHIN_TWO.to(q.device)
         values = field.gather(1, self.index(candidates))
         best = values.argmin(dim=1)
         cell, value = candidates[rows, best] % self.cells, values[rows, best]
-        neighbours = _offsets(1).to(q.device)
+        neighbours = _NEIGHBOURS.to(q.device)
         for _ in range(self.lookahead - 1):
             candidates = cell.unsqueeze(1) + neighbours
             values = field.gather(1, self.index(candidates))
@@ -227,12 +231,16 @@ class JointGridField:
             cell = torch.where(down.unsqueeze(1), candidates[rows, best] % self.cells, cell)
             value = torch.where(down, values[rows, best], value)
         target = self.configuration(cell, q.dtype)
-        # At a goal cell, the clear goal configuration nearest it (not the cell's centre).
-        scene = (goal.to(q.dtype), centers.to(q.dtype), radii.to(q.dtype), active)
-        targets, clear = self.goal_configurations(*scene, link_lengths)
-        gap = wrap_angles(targets - target.unsqueeze(1)).abs().sum(-1) + torch.where(clear, 0.0, math.inf)
-        nearest = targets[rows, gap.argmin(dim=1)]
-        target = torch.where((value == 0).unsqueeze(1) & clear.any(1, keepdim=True), nearest, target)
+        # At a goal cell, the clear goal configuration nearest it (not the cell's centre); the goal
+        # configurations are computed for those rows only, not on every step along the path.
+        at_goal = (value == 0).nonzero().squeeze(1)
+        if len(at_goal):
+            scene = (goal[at_goal].to(q.dtype), centers[at_goal].to(q.dtype), radii[at_goal].to(q.dtype), active[at_goal])
+            targets, clear = self.goal_configurations(*scene, link_lengths)
+            gap = wrap_angles(targets - target[at_goal].unsqueeze(1)).abs().sum(-1) + torch.where(clear, 0.0, math.inf)
+            nearest = targets[torch.arange(len(at_goal), device=q.device), gap.argmin(dim=1)]
+            target = target.clone()
+            target[at_goal] = torch.where(clear.any(1, keepdim=True), nearest, target[at_goal])
         found = value < UNREACHABLE
         offset = wrap_angles(target - q.detach())
         return torch.where(found.unsqueeze(1), offset, torch.zeros_like(offset)), found
