@@ -57,11 +57,13 @@ class Evaluation:
     trajectories: list[Trajectory] = field(default_factory=list, repr=False)
     episode_returns: list[float] = field(default_factory=list, repr=False)
     episode_lengths: list[int] = field(default_factory=list, repr=False)
+    episode_successes: list[bool] = field(default_factory=list, repr=False)
+    """Per episode, in task order: did it end within the goal tolerance."""
 
     def summary(self) -> dict[str, Any]:
         """The statistics, without trajectories and per-episode lists (JSON-ready)."""
         data = asdict(self)
-        for name in ("trajectories", "episode_returns", "episode_lengths"):
+        for name in ("trajectories", "episode_returns", "episode_lengths", "episode_successes"):
             data.pop(name)
         return data
 
@@ -109,18 +111,20 @@ def evaluate(
                 last = np.array([infos[i]["terminal_observation"] if dones[i] else observations[i] for i in range(kept)])
                 for path, position in zip(paths, env.robot_positions(last), strict=True):
                     path.append(position)
+    successes = [bool(info["is_success"]) for info in infos]
     return Evaluation(
         variant=variant,
         episodes=episodes,
         mean_return=float(returns.mean()),
         median_return=float(np.median(returns)),
-        success_rate=float(np.mean([info["is_success"] for info in infos])),
+        success_rate=float(np.mean(successes)),
         collision_rate=float(np.mean(collision_steps > 0)),
         collision_steps=float(collision_steps.mean()),
         final_distance=float(np.mean([info["distance_to_goal"] for info in infos])),
         trajectories=[Trajectory(np.array(path), *task) for path, task in zip(paths, tasks, strict=True)],
         episode_returns=returns.tolist(),
         episode_lengths=[env.max_episode_steps] * episodes,
+        episode_successes=successes,
     )
 
 
@@ -223,6 +227,7 @@ def evaluate_episodes_on(
             for env in envs:
                 env.close()
     returns = [episode.total_return for episode in finished]
+    successes = [bool(episode.info["is_success"]) for episode in finished]
     reports_limits = "joint_limit_violation" in finished[0].info
     reports_self_collisions = "self_collision" in finished[0].info
     return Evaluation(
@@ -230,7 +235,7 @@ def evaluate_episodes_on(
         episodes=episodes,
         mean_return=float(np.mean(returns)),
         median_return=float(np.median(returns)),
-        success_rate=float(np.mean([episode.info["is_success"] for episode in finished])),
+        success_rate=float(np.mean(successes)),
         collision_rate=float(np.mean([episode.collision_steps > 0 for episode in finished])),
         collision_steps=sum(episode.collision_steps for episode in finished) / episodes,
         final_distance=float(np.mean([episode.info["distance_to_goal"] for episode in finished])),
@@ -239,6 +244,7 @@ def evaluate_episodes_on(
         trajectories=[episode.trajectory() for episode in finished if episode.path is not None],
         episode_returns=[float(r) for r in returns],
         episode_lengths=[episode.length for episode in finished],
+        episode_successes=successes,
     )
 
 

@@ -221,3 +221,36 @@ def test_point_training_collisions_traces_the_stochastic_episodes_that_collide(c
     assert probe.main([*arguments, "--episodes", "16", "--seed", "5"])[1] == traces  # seeded: tasks and noise
     with pytest.raises(SystemExit):
         probe.main(["--episodes", "3"])  # neither a model nor a graph
+
+
+def test_arm_ceiling_splits_the_policys_successes_by_whether_a_clear_path_joins_the_start(capsys):
+    from sb3_rmp2.bench import arm_ceiling
+
+    eager = ["--graph", "route_grid_attractor", "--graph-kwargs", '{"compile_solve": false}']
+    rows = arm_ceiling.main([*eager, "--episodes", "6", "--seed", "50000", "--margins", "0.05", "1.0"])
+    printed = capsys.readouterr().out
+    successes = round(float(printed.split("success ")[1].split(" %")[0]) * 6 / 100)
+    near, far = rows
+    assert near.joined >= 1 and far.joined == 0  # no configuration keeps 1 m from every obstacle
+    for row in rows:
+        assert row.succeeded_joined + row.succeeded_other == successes
+        assert row.succeeded_joined <= row.joined and row.with_every_joined >= successes / 6
+    assert "| 0.05 | " in printed and "| 1 | 0 of 6 | — |" in printed
+    with pytest.raises(SystemExit):
+        arm_ceiling.main([*eager, "--episodes", "0"])
+    assert "--episodes must be >= 1" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        arm_ceiling.main([*eager, "--margins", "-0.1"])
+    assert "--margins must be >= 0" in capsys.readouterr().err
+
+
+def test_an_evaluation_lists_each_episodes_success_in_task_order():
+    from sb3_rmp2.bench.point_reach_failures import untrained_policy
+    from sb3_rmp2.evaluation import evaluate_planar_arm
+
+    policy = untrained_policy("attractor", {"compile_solve": False}, env_id="sb3_rmp2/PlanarArmReach-v0")
+    evaluation = evaluate_planar_arm(policy, 5, seed=50_000)
+    assert len(evaluation.episode_successes) == 5 and "episode_successes" not in evaluation.summary()
+    assert np.mean(evaluation.episode_successes) == evaluation.success_rate
+    first_two = evaluate_planar_arm(policy, 2, seed=50_000)  # robot i runs task seed + i
+    assert first_two.episode_successes == evaluation.episode_successes[:2]
