@@ -245,7 +245,7 @@ def test_arm_ceiling_splits_the_policys_successes_by_whether_a_clear_path_joins_
 
 
 def test_an_evaluation_lists_each_episodes_success_in_task_order():
-    from sb3_rmp2.bench.point_reach_failures import untrained_policy
+    from sb3_rmp2.bench.policy_arguments import untrained_policy
     from sb3_rmp2.evaluation import evaluate_planar_arm
 
     policy = untrained_policy("attractor", {"compile_solve": False}, env_id="sb3_rmp2/PlanarArmReach-v0")

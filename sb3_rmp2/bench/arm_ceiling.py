@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from sb3_rmp2.bench.point_reach_failures import add_policy_arguments, policy_or_model
+from sb3_rmp2.bench.policy_arguments import add_policy_arguments, policy_or_model
 
 ARM_ENV = "sb3_rmp2/PlanarArmReach-v0"
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from sb3_rmp2.bench.point_reach_failures import add_policy_arguments, policy_or_model
+from sb3_rmp2.bench.policy_arguments import add_policy_arguments, policy_or_model
 
 CHUNK = 500
 """Episodes rolled out at once (one batched RMP² solve per step)."""
