@@ -25,6 +25,7 @@ import numpy as np
 import torch
 
 from sb3_rmp2.bench.policy_arguments import add_policy_arguments, policy_or_model
+from sb3_rmp2.evaluation import Evaluation, evaluate_planar_arm
 
 ARM_ENV = "sb3_rmp2/PlanarArmReach-v0"
 
@@ -45,43 +46,56 @@ class CeilingRow:
         return (self.joined + self.succeeded_other) / self.episodes
 
 
-def joined_starts(episodes: int, seed: int, margin: float, cells: int = 32) -> np.ndarray:
-    """``(episodes,)`` bool: whose start a path of cells keeping ``margin`` joins to a clear goal
-    configuration (tasks as :func:`sb3_rmp2.evaluation.evaluate_planar_arm` draws them from ``seed``)."""
-    from sb3_rmp2.robots.planar_arm_grid import JointGridField
+def arm_tasks(episodes: int, seed: int) -> tuple[torch.Tensor, ...]:
+    """The start and scene of the arm's tasks as :func:`sb3_rmp2.evaluation.evaluate_planar_arm`
+    draws them from ``seed``, float64: ``q (N, 3)``, ``goal (N, 2)``, ``centers (N, K, 2)``,
+    ``radii (N, K)``, ``active (N, K)`` bool and ``link_lengths (3,)``."""
     from sb3_rmp2.vec_env import ReachingVecEnv
 
     env = ReachingVecEnv.from_id(ARM_ENV, episodes)
     env.seed(seed)
-    observation = torch.as_tensor(env.reset(), dtype=torch.float64)
+    observation = env.reset().astype(np.float64)
     spec = env.task_spec
-    q, goal = observation[:, spec.configuration], observation[:, spec.goal]
-    centers = torch.as_tensor(spec.obstacle_centers(observation.numpy()))
-    radii = torch.as_tensor(spec.obstacle_radii(observation.numpy()))
-    link_lengths = torch.full((spec.n_links,), spec.link_length, dtype=torch.float64)
+    radii = torch.as_tensor(spec.obstacle_radii(observation))
+    return (
+        torch.as_tensor(observation[:, spec.configuration]),
+        torch.as_tensor(observation[:, spec.goal]),
+        torch.as_tensor(spec.obstacle_centers(observation)),
+        radii,
+        radii > 0,
+        torch.full((spec.n_links,), spec.link_length, dtype=torch.float64),
+    )
+
+
+def joined_starts(tasks: tuple[torch.Tensor, ...], margin: float, cells: int = 32) -> np.ndarray:
+    """``(N,)`` bool: whose start (of :func:`arm_tasks`' ``tasks``) a path of cells keeping ``margin``
+    joins to a clear goal configuration."""
+    from sb3_rmp2.robots.planar_arm_grid import JointGridField
+
+    *scene, link_lengths = tasks
     field = JointGridField(cells=cells, margin=margin, cache_size=64)
     joined = []
-    for rows in torch.arange(episodes).split(64):  # the fields of 64 tasks at a time: 2 MB at 32 cells
-        scene = (q[rows], goal[rows], centers[rows], radii[rows], radii[rows] > 0)
-        joined.append(field.waypoint(*scene, link_lengths)[1])
+    for rows in torch.arange(len(scene[0])).split(64):  # the fields of 64 tasks at a time: 2 MB at 32 cells
+        joined.append(field.waypoint(*(part[rows] for part in scene), link_lengths)[1])
     return torch.cat(joined).numpy()
 
 
-def ceiling_rows(model, episodes: int, seed: int, margins: list[float], cells: int = 32) -> tuple[object, list[CeilingRow]]:
+def ceiling_rows(
+    model, episodes: int, seed: int, margins: list[float], cells: int = 32
+) -> tuple[Evaluation, list[CeilingRow]]:
     """The policy's evaluation on the tasks, and one :class:`CeilingRow` per margin."""
-    from sb3_rmp2.evaluation import evaluate_planar_arm
-
     evaluation = evaluate_planar_arm(model, episodes, seed=seed)
     succeeded = np.array(evaluation.episode_successes, dtype=bool)
+    tasks = arm_tasks(episodes, seed)  # drawn once for every margin
     rows = []
     for margin in margins:
-        joined = joined_starts(episodes, seed, margin, cells)
+        joined = joined_starts(tasks, margin, cells)
         on_joined, on_others = int(succeeded[joined].sum()), int(succeeded[~joined].sum())
         rows.append(CeilingRow(margin, episodes, int(joined.sum()), on_joined, on_others))
     return evaluation, rows
 
 
-def format_rows(evaluation, rows: list[CeilingRow]) -> str:
+def format_rows(evaluation: Evaluation, rows: list[CeilingRow]) -> str:
     """The table :func:`main` prints."""
     lines = [
         f"policy: success {100 * evaluation.success_rate:.2f} %, return {evaluation.mean_return:.2f}, "
