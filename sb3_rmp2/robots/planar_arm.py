@@ -8,6 +8,7 @@ the end-effector leaf and every control point on the links.
 from __future__ import annotations
 
 import itertools
+from collections.abc import Sequence
 from typing import Any
 
 import torch
@@ -18,12 +19,15 @@ from sb3_rmp2.rmp.contract import GoalRMP, LeafRMP, TaskMap, bind_goal_rmp
 from sb3_rmp2.rmp.rmps import CollisionBarrier, Damping, MaskedRMP, VelocityCap
 from sb3_rmp2.rmp.taskmaps import distance_to_circles
 from sb3_rmp2.robots.planar_arm_kinematics import planar_arm_joint_positions, planar_arm_link_points
+from sb3_rmp2.robots.planar_arm_rollout import rollout_env_config, simulate_planar_arm
 from sb3_rmp2.robots.planar_arm_route import JointRouteAttractor
 from sb3_rmp2.robots.reaching import ReachingGraph, goal_features, obstacle_features
 from sb3_rmp2.robots.registry import Robot, register_robot
+from sb3_rmp2.robots.rollout_selection import RolloutSelector
 
 __all__ = [
     "ARM_BARRIER",
+    "ARM_ROLLOUT_CANDIDATES",
     "ARM_TUNED_ATTRACTOR",
     "PLANAR_ARM_GRAPHS",
     "ROUTE_BARRIER",
@@ -61,6 +65,24 @@ random residual weights (length scales 0.1–0.5, lookaheads 0.05 and 0.1): besi
 :data:`ROUTE_BARRIER`), and none of 400 episodes with random residual weights; at 0.2, 1 of 100
 random-weight episodes collided, and with a 0.05 s lookahead 5 of the 1,000 validation ones."""
 
+ARM_ROLLOUT_CANDIDATES: tuple[dict, ...] = (
+    {},  # the route prior with the joint grid (route_grid_attractor)
+    {"joint_route": False},  # the tuned attractor beside the arm's barrier, no route
+    {"joint_route_kwargs": {"grid": True, "gain": 6.0}},  # the route pulling twice as hard at saturation
+    {"barrier_kwargs": dict(ARM_BARRIER, length_scale=0.5)},  # a stronger barrier: distances in units of 0.5 m
+    {"joint_route_kwargs": {"grid": True, "eta": 1.0}},  # the route damped half as much
+    {"joint_route_kwargs": {"grid": True, "weight": 5.0}},  # the route's metric halved
+    {"joint_route_kwargs": {"grid": {"margin": 0.04}}},  # the grid's cells 4 cm clear, not 5
+    {"barrier_kwargs": dict(ARM_BARRIER, lookahead=0.15)},  # the barrier braking 0.15 s early, not 0.1
+)
+"""The route graphs' candidates for :class:`~sb3_rmp2.robots.rollout_selection.RolloutSelector`
+(``"route_planned"``, ``"route_planned_attractor"``), in the order tried: each the graph's own
+configuration with some arguments replaced. Chosen on the 1,000 validation tasks seeded 60,000,
+greedily (each the one that adds the most tasks reached to those before it), from 18 variants of
+docs/learning.md's tables whose barriers are the arm's or stronger (weaker ones, the barrier's
+length scale 0.15 or 0.2, were left out: the issue keeps the barriers as they are), and checked on
+the 400 seeded 50,000: the first alone reaches 92.6 % and 94.5 %, the eight 95.5 % and 96.5 %."""
+
 _RESIDUAL = dict(goal_rmp="residual", goal_rmp_kwargs=dict(prior_kwargs=ARM_TUNED_ATTRACTOR))
 _ATTRACTOR = dict(goal_rmp="attractor", goal_rmp_kwargs=ARM_TUNED_ATTRACTOR)
 
@@ -74,6 +96,20 @@ PLANAR_ARM_GRAPHS: dict[str, dict] = {
     "route_scaled_attractor": dict(_ATTRACTOR, joint_route=True, barrier_kwargs=ARM_BARRIER),
     "route_grid": dict(_RESIDUAL, joint_route=True, joint_route_kwargs=dict(grid=True), barrier_kwargs=ARM_BARRIER),
     "route_grid_attractor": dict(_ATTRACTOR, joint_route=True, joint_route_kwargs=dict(grid=True), barrier_kwargs=ARM_BARRIER),
+    "route_planned": dict(
+        _RESIDUAL,
+        joint_route=True,
+        joint_route_kwargs=dict(grid=True),
+        barrier_kwargs=ARM_BARRIER,
+        rollout_candidates=ARM_ROLLOUT_CANDIDATES,
+    ),
+    "route_planned_attractor": dict(
+        _ATTRACTOR,
+        joint_route=True,
+        joint_route_kwargs=dict(grid=True),
+        barrier_kwargs=ARM_BARRIER,
+        rollout_candidates=ARM_ROLLOUT_CANDIDATES,
+    ),
 }
 """``PlanarArmGraph`` arguments by name: the paper-style learned goal RMP at the end effector, a
 learned residual on :data:`ARM_TUNED_ATTRACTOR`, or that attractor alone (barriers, damping and
@@ -81,7 +117,9 @@ velocity cap as in :class:`PlanarArmGraph`); ``"route"`` and ``"route_attractor"
 the attractor with a :class:`JointRouteAttractor` beside them and :data:`ROUTE_BARRIER` (issue 33);
 ``"route_scaled"`` and ``"route_scaled_attractor"``: the same with :data:`ARM_BARRIER`;
 ``"route_grid"`` and ``"route_grid_attractor"``: those, with the route following a
-:class:`~sb3_rmp2.robots.planar_arm_grid.JointGridField` where no straight one is clear."""
+:class:`~sb3_rmp2.robots.planar_arm_grid.JointGridField` where no straight one is clear;
+``"route_planned"`` and ``"route_planned_attractor"``: those, each task run by the first of
+:data:`ARM_ROLLOUT_CANDIDATES` whose simulated episode reaches the goal."""
 
 
 def planar_arm_graph(
@@ -129,6 +167,20 @@ def planar_arm_graph(
     return task_map, [*leaves, *joint_leaves]
 
 
+def check_rollout_candidates(candidates: Any, own: dict[str, Any]) -> list[dict[str, Any]]:
+    """``candidates`` as a list of dicts of :class:`PlanarArmGraph` arguments (names of ``own``),
+    refused with a ValueError naming ``rollout_candidates`` otherwise."""
+    if isinstance(candidates, (str, dict)) or not isinstance(candidates, Sequence) or len(candidates) == 0:
+        raise ValueError(f"rollout_candidates must be a non-empty list of dicts of graph arguments, got {candidates!r}")
+    for index, candidate in enumerate(candidates):
+        if not isinstance(candidate, dict) or not set(candidate) <= set(own):
+            raise ValueError(
+                f"rollout_candidates[{index}] must be a dict of some of {sorted(own)} "
+                f"(the goal RMP is shared), got {candidate!r}"
+            )
+    return [dict(candidate) for candidate in candidates]
+
+
 def control_point_margin(fractions: tuple[float, ...], link_length: float) -> float:
     """Half the largest gap between neighbouring control points on a link, in metres.
 
@@ -163,6 +215,13 @@ class PlanarArmGraph(ReachingGraph):
     :param velocity_cap_kwargs: its arguments (``max_speed`` defaults to the spec's ``max_joint_speed``).
     :param joint_route: include the :class:`JointRouteAttractor` leaf (a three-link arm only).
     :param joint_route_kwargs: its arguments.
+    :param rollout_candidates: run, per task, the first of these configurations whose simulated
+        episode reaches the goal (:class:`~sb3_rmp2.robots.rollout_selection.RolloutSelector`,
+        :func:`~sb3_rmp2.robots.planar_arm_rollout.simulate_planar_arm`): each a dict of this
+        graph's arguments replacing its own (``{}``: this configuration), sharing its goal RMP.
+        ``None``: this configuration alone.
+    :param rollout_config: ``PlanarArmConfig`` fields of the env the rollouts simulate (default:
+        the spec's arm with the env's defaults, horizon 100).
     :param solver_options: ``backend``, ``max_action``, ``compile_solve``, ``solve_in_float64``,
         ``compile_after_seconds`` of :class:`RMPGraph`.
     """
@@ -182,9 +241,13 @@ class PlanarArmGraph(ReachingGraph):
         velocity_cap_kwargs: dict | None = None,
         joint_route: bool = False,
         joint_route_kwargs: dict | None = None,
+        rollout_candidates: Sequence[dict] | None = None,
+        rollout_config: dict | None = None,
         **solver_options: Any,
     ) -> None:
         spec = PlanarArmSpec() if spec is None else spec
+        if rollout_candidates is not None:  # the dispatch picks rows per task: no compiled solve of its own
+            solver_options = {**solver_options, "compile_solve": False}
         super().__init__(spec, goal_rmp, goal_rmp_kwargs, barrier_kwargs, damping_kwargs, **solver_options)
         if barrier_margin is not None and barrier_margin < 0:
             raise ValueError(f"barrier_margin must be >= 0 or None, got {barrier_margin}")
@@ -199,6 +262,41 @@ class PlanarArmGraph(ReachingGraph):
         # Buffers (not saved): they follow the policy's .to(device / dtype), built once, not per call.
         self.register_buffer("link_lengths", torch.full((spec.n_links,), spec.link_length), persistent=False)
         self.register_buffer("fractions", torch.tensor(tuple(fractions)), persistent=False)
+        self.rollout_selector, self.rollout_candidates, self.rollout_config = None, None, None
+        if rollout_candidates is not None:
+            own = dict(
+                fractions=fractions,
+                barrier_kwargs=barrier_kwargs,
+                damping_kwargs=damping_kwargs,
+                barrier_margin=barrier_margin,
+                velocity_cap=velocity_cap,
+                velocity_cap_kwargs=velocity_cap_kwargs,
+                joint_route=joint_route,
+                joint_route_kwargs=joint_route_kwargs,
+            )
+            self.rollout_candidates = nn.ModuleList(
+                PlanarArmGraph(spec, goal_rmp=self.goal_rmp, **{**own, **candidate}, **solver_options)
+                for candidate in check_rollout_candidates(rollout_candidates, own)
+            )
+            self.rollout_config = rollout_env_config(spec, rollout_config)
+            self.rollout_selector = RolloutSelector(len(self.rollout_candidates))
+
+    def solve(self, observation: torch.Tensor, backend: str | None = None) -> torch.Tensor:
+        if self.rollout_selector is None:
+            return super().solve(observation, backend)
+        # Each task's candidate (rollout_selection), then each candidate's rows through its own graph.
+        spec = self.spec
+        scene = torch.cat((observation[:, spec.goal], observation[:, spec.obstacles]), dim=1)
+        choices = self.rollout_selector.choose(observation, scene, self._simulate)
+        rows, parts = [], []
+        for candidate in choices.unique().tolist():
+            these = (choices == candidate).nonzero().squeeze(1)
+            rows.append(these)
+            parts.append(self.rollout_candidates[candidate](observation[these]))
+        return torch.cat(parts)[torch.cat(rows).argsort()]
+
+    def _simulate(self, candidate: int, observation: torch.Tensor):
+        return simulate_planar_arm(self.rollout_candidates[candidate], observation, self.rollout_config)
 
     def build(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, TaskMap, list[LeafRMP]]:
         c = self.context(observation)
