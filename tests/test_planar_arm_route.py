@@ -131,12 +131,12 @@ def test_the_route_graphs_are_the_arms_and_the_prior_alone_has_no_weights():
 
     spec = gym.make("sb3_rmp2/PlanarArmReach-v0").unwrapped.task_spec
     robot = robot_for_spec(spec)
-    routes = ("route", "route_scaled", "route_grid")
+    routes = ("route", "route_scaled", "route_grid", "route_planned")
     assert {name + suffix for name in routes for suffix in ("", "_attractor")} <= set(robot.graphs)
     for graph in routes:
         assert not list(robot.make_graph(spec, graph + "_attractor").parameters())
         assert isinstance(robot.make_graph(spec, graph).joint_route, JointRouteAttractor)
-        assert (robot.make_graph(spec, graph).joint_route.grid is not None) == (graph == "route_grid")
+        assert (robot.make_graph(spec, graph).joint_route.grid is not None) == (graph in ("route_grid", "route_planned"))
     for graph in ("route_scaled", "route_grid"):
         barriers = [module for module in robot.make_graph(spec, graph).modules() if isinstance(module, CollisionBarrier)]
         assert barriers and all((b.length_scale, b.lookahead) == (0.3, 0.1) for b in barriers)
@@ -151,6 +151,7 @@ def test_the_route_graphs_are_the_arms_and_the_prior_alone_has_no_weights():
         pytest.param("route", 1, marks=pytest.mark.slow),
         pytest.param("route_scaled", 1, marks=pytest.mark.slow),
         pytest.param("route_grid", 1, marks=pytest.mark.slow),
+        pytest.param("route_planned", 0, marks=pytest.mark.slow),
     ],
 )
 def test_random_residual_weights_beside_the_route_never_collide(graph, initialisation):

@@ -107,6 +107,10 @@ def observations(env_id: str, n: int = 16) -> torch.Tensor:
 # and those cases are slow, out of CI, which checks the fast backends against each other on the
 # arms instead.
 FAST_BACKENDS = tuple(sorted(set(BACKENDS) - {"direct"}))
+# A planned graph's action is one of its candidates' (each a configuration of the arm's graph, the
+# others here are the same code); comparing backends on it would add 100-step rollouts of each
+# candidate per backend (tests/test_rollout_selection.py checks the dispatch).
+ROLLOUT_PLANNED_GRAPHS = {"route_planned"}
 BACKEND_CASES = [
     pytest.param(
         env_id, FAST_BACKENDS, "direct", marks=[pytest.mark.slow] if env_id in URDF_ENV_IDS else [], id=f"{env_id}-vs-direct"
@@ -121,6 +125,8 @@ def test_every_backend_equals_direct_on_the_robots_graph(env_id, backends, refer
     spec = gym.make(env_id).unwrapped.task_spec
     observation = observations(env_id)
     for graph in learned_graphs(env_id):
+        if graph in ROLLOUT_PLANNED_GRAPHS:
+            continue
         actions = {}
         for name in (reference, *backends):
             torch.manual_seed(0)  # the same learned weights in all
@@ -162,7 +168,12 @@ def count_collisions(model: PPO, eval_id: str, arguments: dict, seed: int) -> tu
 # the solve then compiles: 190 s for one initialisation on a loaded 2-core machine), so its 10 x 100
 # are in the slow set; tests/test_planar_arm_route.py runs 2 x 100 of it eagerly in CI. The same
 # for its grid search (route_grid), which tests/test_planar_arm_route.py runs 1 x 100 of in CI.
-SLOW_SAFETY_GRAPHS = {("sb3_rmp2/PlanarArmReach-v0", "route"), ("sb3_rmp2/PlanarArmReach-v0", "route_grid")}
+# The planned graph rolls every task out with up to 8 candidates first (about 3 times the grid's time).
+SLOW_SAFETY_GRAPHS = {
+    ("sb3_rmp2/PlanarArmReach-v0", "route"),
+    ("sb3_rmp2/PlanarArmReach-v0", "route_grid"),
+    ("sb3_rmp2/PlanarArmReach-v0", "route_planned"),
+}
 SAFETY_CASES = [
     pytest.param(eval_id, arguments, graph, marks=[pytest.mark.slow] if (eval_id, graph) in SLOW_SAFETY_GRAPHS else [])
     for eval_id, arguments in EVALUATION

@@ -1,0 +1,160 @@
+"""Per-task choice among graph configurations by simulated rollouts: the selector, the arm's
+simulator against the env, the planned graph, bad input."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+from sb3_rmp2.envs.spec import PlanarArmSpec
+from sb3_rmp2.evaluation import evaluate_planar_arm
+from sb3_rmp2.policies import RMP2Policy
+from sb3_rmp2.robots.planar_arm import ARM_BARRIER, ARM_ROLLOUT_CANDIDATES, PLANAR_ARM_GRAPHS, PlanarArmGraph
+from sb3_rmp2.robots.planar_arm_rollout import rollout_env_config, simulate_planar_arm
+from sb3_rmp2.robots.rollout_selection import RolloutOutcome, RolloutSelector
+from sb3_rmp2.vec_env import ReachingVecEnv
+
+ARM = "sb3_rmp2/PlanarArmReach-v0"
+
+
+class ScriptedRollouts:
+    """``simulate`` for the selector: per candidate, each task's (success, collided, return), read
+    off the observation's first column (the task's index); counts the rows it was asked about."""
+
+    def __init__(self, outcomes: dict[int, list[tuple[bool, bool, float]]]) -> None:
+        self.outcomes, self.asked = outcomes, {candidate: [] for candidate in outcomes}
+
+    def __call__(self, candidate: int, observation: torch.Tensor) -> RolloutOutcome:
+        tasks = observation[:, 0].long().tolist()
+        self.asked[candidate].extend(tasks)
+        rows = [self.outcomes[candidate][task] for task in tasks]
+        success, collided, returns = (torch.tensor(column) for column in zip(*rows, strict=True))
+        return RolloutOutcome(success, collided, returns.to(torch.float64))
+
+
+def test_the_selector_takes_the_first_candidate_that_reaches_without_colliding_else_the_best_return():
+    # Task 0: candidate 0 reaches. 1: 0 collides on its way to the goal, 1 reaches. 2: none reaches,
+    # 2 has the best return. 3: 0 fails, 1 and 2 reach: the first of them.
+    simulate = ScriptedRollouts(
+        {
+            0: [(True, False, -5.0), (True, True, -105.0), (False, False, -30.0), (False, False, -20.0)],
+            1: [(False, False, -9.0), (True, False, -8.0), (False, False, -40.0), (True, False, -7.0)],
+            2: [(False, False, -9.0), (False, False, -9.0), (False, False, -25.0), (True, False, -6.0)],
+        }
+    )
+    selector = RolloutSelector(3)
+    observation = torch.arange(4, dtype=torch.float64).unsqueeze(1)
+    choices = selector.choose(observation, scene=observation, simulate=simulate)
+    assert choices.tolist() == [0, 1, 2, 1]
+    # A later candidate is rolled out only where no earlier one reached.
+    assert simulate.asked == {0: [0, 1, 2, 3], 1: [1, 2, 3], 2: [2]}
+
+
+def test_the_selector_chooses_once_per_task_and_keeps_its_choice():
+    simulate = ScriptedRollouts({0: [(False, False, -1.0)] * 3, 1: [(True, False, -1.0)] * 3})
+    selector = RolloutSelector(2, cache_size=2)
+    observation = torch.tensor([[0.0], [1.0], [1.0]])  # rows 1 and 2 run the same task
+    assert selector.choose(observation, observation, simulate).tolist() == [1, 1, 1]
+    assert simulate.asked == {0: [0, 1], 1: [0, 1]}  # each task once
+    # A later state of the same task (another first column would be another task; the scene decides).
+    assert selector.choose(observation * 0 + 2.0, observation, simulate).tolist() == [1, 1, 1]
+    assert simulate.asked[0] == [0, 1]
+    selector.choose(torch.tensor([[2.0]]), torch.tensor([[2.0]]), simulate)  # a third task: the oldest goes
+    assert len(selector._choices) == 2
+    selector.clear()
+    assert not selector._choices
+
+
+@pytest.mark.parametrize("arguments", [dict(candidates=0), dict(candidates=2, cache_size=0), dict(candidates=1.5)])
+def test_the_selector_refuses_bad_sizes(arguments):
+    with pytest.raises(ValueError, match=next(iter(name for name in arguments if arguments[name] in (0, 1.5)))):
+        RolloutSelector(**arguments)
+
+
+def test_the_arm_simulator_plays_the_env_s_episodes():
+    """The same start states, the same deterministic policy: the env's returns and successes."""
+    env = gym.make(ARM)
+    policy = RMP2Policy(env.observation_space, env.action_space, lambda _: 0.0, graph="attractor")
+    policy.set_training_mode(False)
+    evaluation = evaluate_planar_arm(policy, 6, seed=123)
+    starts = ReachingVecEnv.from_id(ARM, 6)
+    starts.seed(123)
+    outcome = simulate_planar_arm(policy.graph, torch.as_tensor(starts.reset()), rollout_env_config(policy.graph.spec))
+    assert outcome.success.tolist() == evaluation.episode_successes
+    np.testing.assert_allclose(outcome.returns.numpy(), evaluation.episode_returns, rtol=1e-6)
+    assert not outcome.collided.any()
+
+
+def test_the_planned_graph_reaches_every_task_one_of_its_candidates_reaches():
+    """Two candidates (the tuned attractor, then the route with the grid) on tasks where each wins
+    somewhere: the planned graph's episodes succeed exactly where one of theirs does, and it
+    collides nowhere."""
+    env = gym.make(ARM)
+    candidates = [{"joint_route": False}, {}]
+    kwargs = dict(compile_solve=False, rollout_candidates=candidates)
+    policy = RMP2Policy(
+        env.observation_space, env.action_space, lambda _: 0.0, graph="route_grid_attractor", graph_kwargs=kwargs
+    )
+    policy.set_training_mode(False)
+    tasks, seed = 8, 900_002  # tasks where the attractor alone fails 3 and the route reaches one of them
+    evaluation = evaluate_planar_arm(policy, tasks, seed=seed)
+    starts = ReachingVecEnv.from_id(ARM, tasks)
+    starts.seed(seed)
+    observation = torch.as_tensor(starts.reset())
+    graphs, config = policy.graph.rollout_candidates, policy.graph.rollout_config
+    alone = [simulate_planar_arm(graph, observation, config) for graph in graphs]
+    reached = [(outcome.success & ~outcome.collided).numpy() for outcome in alone]
+    assert not reached[0].all() and reached[1][~reached[0]].any()  # the second candidate is needed
+    assert evaluation.episode_successes == (reached[0] | reached[1]).tolist()
+    assert evaluation.collision_rate == 0
+
+
+def test_the_planned_graphs_share_one_goal_rmp_and_keep_the_arms_barrier_or_a_stronger_one():
+    spec = PlanarArmSpec()
+    graph = PlanarArmGraph(spec, **PLANAR_ARM_GRAPHS["route_planned"])
+    assert len(graph.rollout_candidates) == len(ARM_ROLLOUT_CANDIDATES)
+    assert PLANAR_ARM_GRAPHS["route_planned_attractor"]["rollout_candidates"] == ARM_ROLLOUT_CANDIDATES
+    assert all(candidate.goal_rmp is graph.goal_rmp for candidate in graph.rollout_candidates)
+    assert len(list(graph.parameters())) == len(list(graph.goal_rmp.parameters()))  # shared, counted once
+    for candidate in graph.rollout_candidates:
+        assert candidate.barrier.length_scale >= ARM_BARRIER["length_scale"]
+        assert candidate.barrier.lookahead >= ARM_BARRIER["lookahead"]
+    assert not graph.compile_solve  # the dispatch runs eagerly; the candidates decide for themselves
+
+
+@pytest.mark.parametrize(
+    "arguments, message",
+    [
+        (dict(rollout_candidates=[]), "rollout_candidates must be a non-empty list"),
+        (dict(rollout_candidates={"joint_route": False}), "rollout_candidates must be a non-empty list"),
+        (dict(rollout_candidates=[{}, {"goal_rmp": "learned"}]), r"rollout_candidates\[1\] must be a dict of some of"),
+        (dict(rollout_candidates=[{}, 3]), r"rollout_candidates\[1\]"),
+        (dict(rollout_candidates=[{}], rollout_config={"link_length": 0.3}), "rollout_config must be a dict of"),
+        (dict(rollout_candidates=[{}], rollout_config={"horizon": 0}), "horizon"),
+    ],
+)
+def test_bad_rollout_arguments_are_refused_by_name(arguments, message):
+    with pytest.raises(ValueError, match=message):
+        PlanarArmGraph(PlanarArmSpec(), goal_rmp="attractor", **arguments)
+
+
+def test_a_saved_planned_model_reloads_with_its_candidates_and_acts_the_same(tmp_path):
+    from stable_baselines3 import PPO
+
+    candidates = [{"joint_route": False}, {"joint_route_kwargs": {"grid": True, "gain": 6.0}}]
+    kwargs = dict(compile_solve=False, rollout_candidates=candidates, rollout_config={"horizon": 10})  # short rollouts
+    model = PPO(
+        "RMP2Policy", ARM, n_steps=8, batch_size=8, seed=0, policy_kwargs=dict(graph="route_planned", graph_kwargs=kwargs)
+    )
+    starts = ReachingVecEnv.from_id(ARM, 4)
+    starts.seed(7)
+    observation = starts.reset()
+    before, _ = model.predict(observation, deterministic=True)
+    model.save(tmp_path / "model.zip")
+    loaded = PPO.load(tmp_path / "model.zip")
+    assert [dict(c) for c in loaded.policy.graph_kwargs["rollout_candidates"]] == candidates
+    assert loaded.policy.graph.rollout_config.horizon == 10
+    after, _ = loaded.predict(observation, deterministic=True)
+    np.testing.assert_array_equal(after, before)
