@@ -121,7 +121,7 @@ def test_the_planned_graphs_share_one_goal_rmp_and_keep_the_arms_barrier_or_a_st
     for candidate in graph.rollout_candidates:
         assert candidate.barrier.length_scale >= ARM_BARRIER["length_scale"]
         assert candidate.barrier.lookahead >= ARM_BARRIER["lookahead"]
-    assert not graph.compile_solve  # the dispatch runs eagerly; the candidates decide for themselves
+    assert not graph.compile_solve and not any(candidate.compile_solve for candidate in graph.rollout_candidates)
 
 
 @pytest.mark.parametrize(

@@ -246,7 +246,9 @@ class PlanarArmGraph(ReachingGraph):
         **solver_options: Any,
     ) -> None:
         spec = PlanarArmSpec() if spec is None else spec
-        if rollout_candidates is not None:  # the dispatch picks rows per task: no compiled solve of its own
+        if rollout_candidates is not None:
+            # Eager, the candidates too: the dispatch's row groups change from call to call, which a
+            # compiled solve would retrace, and the grid's search is a graph break in each candidate.
             solver_options = {**solver_options, "compile_solve": False}
         super().__init__(spec, goal_rmp, goal_rmp_kwargs, barrier_kwargs, damping_kwargs, **solver_options)
         if barrier_margin is not None and barrier_margin < 0:
@@ -282,6 +284,7 @@ class PlanarArmGraph(ReachingGraph):
             self.rollout_selector = RolloutSelector(len(self.rollout_candidates))
 
     def solve(self, observation: torch.Tensor, backend: str | None = None) -> torch.Tensor:
+        """:meth:`RMPGraph.solve`; with ``rollout_candidates``, each row solved by its task's candidate."""
         if self.rollout_selector is None:
             return super().solve(observation, backend)
         # Each task's candidate (rollout_selection), then each candidate's rows through its own graph.
@@ -292,7 +295,8 @@ class PlanarArmGraph(ReachingGraph):
         for candidate in choices.unique().tolist():
             these = (choices == candidate).nonzero().squeeze(1)
             rows.append(these)
-            parts.append(self.rollout_candidates[candidate](observation[these]))
+            graph = self.rollout_candidates[candidate]
+            parts.append(graph(observation[these]) if backend is None else graph.solve(observation[these], backend))
         return torch.cat(parts)[torch.cat(rows).argsort()]
 
     def _simulate(self, candidate: int, observation: torch.Tensor):
