@@ -63,7 +63,15 @@ def test_the_specs_import_the_standard_library_only_and_the_robots_no_gymnasium(
         from sb3_rmp2.robots import robot_for_spec
         for spec in (DEFAULT_SPEC, URDFReachSpec.shipped("iiwa")):
             robot_for_spec(spec).make_graph(spec)
-        assert "gymnasium" not in sys.modules
+        # A graph that plans steps the env's numpy core, and still loads no Gymnasium.
+        import torch
+        from sb3_rmp2.envs.spec import PlanarArmSpec
+        from sb3_rmp2.robots.planar_arm import PlanarArmGraph
+        graph = PlanarArmGraph(PlanarArmSpec(), goal_rmp="attractor", rollout_candidates=[{}], rollout_config={"horizon": 2})
+        observation = torch.zeros(1, PlanarArmSpec().size)
+        observation[0, PlanarArmSpec().obstacles] = torch.tensor([0.0, 0.0, -1.0] * 3)  # empty slots
+        graph(observation)
+        assert "sb3_rmp2.envs.planar_arm_core" in sys.modules and "gymnasium" not in sys.modules
         """
     )
 
