@@ -85,6 +85,9 @@ the 400 seeded 50,000: the first alone reaches 92.6 % and 94.5 %, the eight 95.5
 
 _RESIDUAL = dict(goal_rmp="residual", goal_rmp_kwargs=dict(prior_kwargs=ARM_TUNED_ATTRACTOR))
 _ATTRACTOR = dict(goal_rmp="attractor", goal_rmp_kwargs=ARM_TUNED_ATTRACTOR)
+_PLANNED = dict(
+    joint_route=True, joint_route_kwargs=dict(grid=True), barrier_kwargs=ARM_BARRIER, rollout_candidates=ARM_ROLLOUT_CANDIDATES
+)
 
 PLANAR_ARM_GRAPHS: dict[str, dict] = {
     "paper": {},
@@ -96,20 +99,8 @@ PLANAR_ARM_GRAPHS: dict[str, dict] = {
     "route_scaled_attractor": dict(_ATTRACTOR, joint_route=True, barrier_kwargs=ARM_BARRIER),
     "route_grid": dict(_RESIDUAL, joint_route=True, joint_route_kwargs=dict(grid=True), barrier_kwargs=ARM_BARRIER),
     "route_grid_attractor": dict(_ATTRACTOR, joint_route=True, joint_route_kwargs=dict(grid=True), barrier_kwargs=ARM_BARRIER),
-    "route_planned": dict(
-        _RESIDUAL,
-        joint_route=True,
-        joint_route_kwargs=dict(grid=True),
-        barrier_kwargs=ARM_BARRIER,
-        rollout_candidates=ARM_ROLLOUT_CANDIDATES,
-    ),
-    "route_planned_attractor": dict(
-        _ATTRACTOR,
-        joint_route=True,
-        joint_route_kwargs=dict(grid=True),
-        barrier_kwargs=ARM_BARRIER,
-        rollout_candidates=ARM_ROLLOUT_CANDIDATES,
-    ),
+    "route_planned": dict(_RESIDUAL, **_PLANNED),
+    "route_planned_attractor": dict(_ATTRACTOR, **_PLANNED),
 }
 """``PlanarArmGraph`` arguments by name: the paper-style learned goal RMP at the end effector, a
 learned residual on :data:`ARM_TUNED_ATTRACTOR`, or that attractor alone (barriers, damping and
