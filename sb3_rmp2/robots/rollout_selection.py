@@ -1,9 +1,9 @@
 """Per task, the first of several candidate RMP² graphs whose simulated episode reaches the goal.
 
 No single hand-tuned configuration of the planar arm's prior wins every task: on 1,000 validation
-tasks the route prior with the joint grid fails 74, and of those a tuned attractor without the
-route, a stronger route pull, a stronger barrier and a few more reach 24 (docs/learning.md,
-section 8). Which one reaches a task depends on fine details of the stall it meets, so no rule
+tasks the route prior with the joint grid fails 74; of those, a tuned attractor without the
+route, a stronger route pull and a stronger barrier reach 24, and four more variants 5 more
+(docs/learning.md, section 8). Which one reaches a task depends on fine details of the stall it meets, so no rule
 read off the task picks it; a closed-loop rollout of each does. :class:`RolloutSelector` is that
 choice, once per task:
 
