@@ -23,7 +23,7 @@ from sb3_rmp2.robots.planar_arm_rollout import rollout_env_config, simulate_plan
 from sb3_rmp2.robots.planar_arm_route import JointRouteAttractor
 from sb3_rmp2.robots.reaching import ReachingGraph, goal_features, obstacle_features
 from sb3_rmp2.robots.registry import Robot, register_robot
-from sb3_rmp2.robots.rollout_selection import RolloutSelector
+from sb3_rmp2.robots.rollout_selection import RolloutOutcome, RolloutSelector
 
 __all__ = [
     "ARM_BARRIER",
@@ -275,7 +275,8 @@ class PlanarArmGraph(ReachingGraph):
             self.rollout_selector = RolloutSelector(len(self.rollout_candidates))
 
     def solve(self, observation: torch.Tensor, backend: str | None = None) -> torch.Tensor:
-        """:meth:`RMPGraph.solve`; with ``rollout_candidates``, each row solved by its task's candidate."""
+        """:meth:`RMPGraph.solve`, ``(B, n_obs) -> (B, n)``; with ``rollout_candidates``, each row
+        solved by its task's candidate (its observations already checked here, so its solve directly)."""
         if self.rollout_selector is None:
             return super().solve(observation, backend)
         # Each task's candidate (rollout_selection), then each candidate's rows through its own graph.
@@ -286,11 +287,11 @@ class PlanarArmGraph(ReachingGraph):
         for candidate in choices.unique().tolist():
             these = (choices == candidate).nonzero().squeeze(1)
             rows.append(these)
-            graph = self.rollout_candidates[candidate]
-            parts.append(graph(observation[these]) if backend is None else graph.solve(observation[these], backend))
+            parts.append(self.rollout_candidates[candidate].solve(observation[these], backend))
         return torch.cat(parts)[torch.cat(rows).argsort()]
 
-    def _simulate(self, candidate: int, observation: torch.Tensor):
+    def _simulate(self, candidate: int, observation: torch.Tensor) -> RolloutOutcome:
+        """Candidate ``candidate``'s episodes from the states ``(B, n_obs)``."""
         return simulate_planar_arm(self.rollout_candidates[candidate], observation, self.rollout_config)
 
     def build(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, TaskMap, list[LeafRMP]]:
