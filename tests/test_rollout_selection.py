@@ -67,9 +67,16 @@ def test_the_selector_chooses_once_per_task_and_keeps_its_choice():
     assert not selector._choices
 
 
-@pytest.mark.parametrize("arguments", [dict(candidates=0), dict(candidates=2, cache_size=0), dict(candidates=1.5)])
-def test_the_selector_refuses_bad_sizes(arguments):
-    with pytest.raises(ValueError, match=next(iter(name for name in arguments if arguments[name] in (0, 1.5)))):
+@pytest.mark.parametrize(
+    "arguments, name",
+    [
+        (dict(candidates=0), "candidates"),
+        (dict(candidates=2, cache_size=0), "cache_size"),
+        (dict(candidates=1.5), "candidates"),
+    ],
+)
+def test_the_selector_refuses_bad_sizes(arguments, name):
+    with pytest.raises(ValueError, match=name):
         RolloutSelector(**arguments)
 
 
