@@ -24,12 +24,14 @@ class ScriptedRollouts:
     off the observation's first column (the task's index); counts the rows it was asked about."""
 
     def __init__(self, outcomes: dict[int, list[tuple[bool, bool, float]]]) -> None:
-        self.outcomes, self.asked = outcomes, {candidate: [] for candidate in outcomes}
+        self.outcomes, self.asked, self.calls = outcomes, {candidate: [] for candidate in outcomes}, 0
 
-    def __call__(self, candidate: int, observation: torch.Tensor) -> RolloutOutcome:
+    def __call__(self, candidates: torch.Tensor, observation: torch.Tensor) -> RolloutOutcome:
         tasks = observation[:, 0].long().tolist()
-        self.asked[candidate].extend(tasks)
-        rows = [self.outcomes[candidate][task] for task in tasks]
+        self.calls += 1
+        for candidate, task in zip(candidates.tolist(), tasks, strict=True):
+            self.asked[candidate].append(task)
+        rows = [self.outcomes[candidate][task] for candidate, task in zip(candidates.tolist(), tasks, strict=True)]
         success, collided, returns = (torch.tensor(column) for column in zip(*rows, strict=True))
         return RolloutOutcome(success, collided, returns.to(torch.float64))
 
@@ -48,8 +50,9 @@ def test_the_selector_takes_the_first_candidate_that_reaches_without_colliding_e
     observation = torch.arange(4, dtype=torch.float64).unsqueeze(1)
     choices = selector.choose(observation, scene=observation, simulate=simulate)
     assert choices.tolist() == [0, 1, 2, 1]
-    # A later candidate is rolled out only where no earlier one reached.
-    assert simulate.asked == {0: [0, 1, 2, 3], 1: [1, 2, 3], 2: [2]}
+    # The later candidates are rolled out only where the first did not reach, together in one call.
+    assert simulate.asked == {0: [0, 1, 2, 3], 1: [1, 2, 3], 2: [1, 2, 3]}
+    assert simulate.calls == 2
 
 
 def test_the_selector_chooses_once_per_task_and_keeps_its_choice():
@@ -88,7 +91,8 @@ def test_the_arm_simulator_plays_the_env_s_episodes():
     evaluation = evaluate_planar_arm(policy, 6, seed=123)
     starts = ReachingVecEnv.from_id(ARM, 6)
     starts.seed(123)
-    outcome = simulate_planar_arm(policy.graph, torch.as_tensor(starts.reset()), rollout_env_config(policy.graph.spec))
+    spec = policy.graph.spec
+    outcome = simulate_planar_arm(policy.graph, spec, torch.as_tensor(starts.reset()), rollout_env_config(spec))
     assert outcome.success.tolist() == evaluation.episode_successes
     np.testing.assert_allclose(outcome.returns.numpy(), evaluation.episode_returns, rtol=1e-6)
     assert not outcome.collided.any()
@@ -111,7 +115,7 @@ def test_the_planned_graph_reaches_every_task_one_of_its_candidates_reaches():
     starts.seed(seed)
     observation = torch.as_tensor(starts.reset())
     graphs, config = policy.graph.rollout_candidates, policy.graph.rollout_config
-    alone = [simulate_planar_arm(graph, observation, config) for graph in graphs]
+    alone = [simulate_planar_arm(graph, graph.spec, observation, config) for graph in graphs]
     reached = [(outcome.success & ~outcome.collided).numpy() for outcome in alone]
     assert not reached[0].all() and reached[1][~reached[0]].any()  # the second candidate is needed
     assert evaluation.episode_successes == (reached[0] | reached[1]).tolist()
@@ -129,6 +133,50 @@ def test_the_planned_graphs_share_one_goal_rmp_and_keep_the_arms_barrier_or_a_st
         assert candidate.barrier.length_scale >= ARM_BARRIER["length_scale"]
         assert candidate.barrier.lookahead >= ARM_BARRIER["lookahead"]
     assert not graph.compile_solve and not any(candidate.compile_solve for candidate in graph.rollout_candidates)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_the_candidates_as_rows_of_one_solve_give_what_their_own_graphs_give(dtype):
+    """The shipped candidates run as per-row settings of the planned graph's leaves: each row's
+    action, and the gradient of the residual's weights, as that candidate's own graph gives them."""
+    torch.manual_seed(0)
+    graph = PlanarArmGraph(PlanarArmSpec(), **PLANAR_ARM_GRAPHS["route_planned"]).to(dtype)
+    assert graph.candidate_rows is not None
+    with torch.no_grad():  # a residual that acts (it starts at zero)
+        for parameter in graph.goal_rmp.parameters():
+            parameter.normal_(0.0, 0.3)
+    starts = ReachingVecEnv.from_id(ARM, 12)
+    starts.seed(31)
+    observation = torch.as_tensor(starts.reset(), dtype=dtype)
+    observation[:, graph.spec.velocity] = torch.randn(12, 3, dtype=dtype) * 0.5  # moving, not at rest
+    # Each task as each candidate (a wrong route switch, pull, barrier or grid shows on these rows).
+    candidates = len(ARM_ROLLOUT_CANDIDATES)
+    observation, choices = observation.repeat(candidates, 1), torch.arange(candidates).repeat_interleave(12)
+    as_rows = graph.solve_as(choices, observation)
+    (as_rows**2).sum().backward()
+    rows_gradient = [parameter.grad.clone() for parameter in graph.goal_rmp.parameters()]
+    graph.zero_grad()
+    own = torch.cat([graph.rollout_candidates[c].solve(observation[choices == c]) for c in range(candidates)])
+    (own**2).sum().backward()
+    tolerance = dict(rtol=1e-4, atol=1e-5) if dtype == torch.float32 else dict(rtol=1e-9, atol=1e-11)
+    torch.testing.assert_close(as_rows, own, **tolerance)
+    for from_rows, from_own in zip(rows_gradient, (p.grad for p in graph.goal_rmp.parameters()), strict=True):
+        torch.testing.assert_close(from_rows, from_own, **tolerance)
+    assert torch.isfinite(as_rows).all()
+
+
+def test_candidates_that_differ_in_more_than_row_settings_run_through_their_own_graphs():
+    graph = PlanarArmGraph(
+        PlanarArmSpec(),
+        **dict(PLANAR_ARM_GRAPHS["route_planned_attractor"], rollout_candidates=[{}, {"damping_kwargs": {"mass": 0.2}}]),
+    )
+    assert graph.candidate_rows is None
+    starts = ReachingVecEnv.from_id(ARM, 4)
+    starts.seed(5)
+    observation = torch.as_tensor(starts.reset())
+    choices = torch.tensor([1, 0, 1, 0])
+    expected = torch.cat([graph.rollout_candidates[c].solve(observation[i : i + 1]) for i, c in enumerate(choices.tolist())])
+    torch.testing.assert_close(graph.solve_as(choices, observation), expected)
 
 
 @pytest.mark.parametrize(

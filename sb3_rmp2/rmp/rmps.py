@@ -27,8 +27,10 @@ __all__ = [
     "MaskedRMP",
     "ObstacleAwareResidualGoalRMP",
     "ResidualGoalRMP",
+    "RowBarrier",
     "VelocityCap",
     "diagonal_metric",
+    "goal_attractor_rmp",
 ]
 
 
@@ -126,15 +128,24 @@ class CollisionBarrier(nn.Module):
         """:meth:`forward` with the metric as its diagonal ``(B, m)`` (what the solver calls)."""
         scale = self.length_scale
         if scale != 1.0:  # the paper's barrier takes the unscaled path, bit for bit
-            metric, force = self._unit_rmp(z / scale, zd / scale)
+            metric, force = self._unit_rmp(z / scale, zd / scale, self.lookahead)
             return metric / scale**2, force / scale
-        return self._unit_rmp(z, zd)
+        return self._unit_rmp(z, zd, self.lookahead)
 
-    def _unit_rmp(self, z: torch.Tensor, zd: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """The formulas of the class docstring on distances in their own units."""
+    def per_row(self, length_scale: torch.Tensor, lookahead: torch.Tensor) -> RowBarrier:
+        """This barrier with its ``length_scale`` and ``lookahead`` set per row (each ``(B, 1)``),
+        its other settings kept: one leaf for a batch whose rows run differently tuned barriers."""
+        return RowBarrier(self, length_scale, lookahead)
+
+    def _unit_rmp(
+        self, z: torch.Tensor, zd: torch.Tensor, lookahead: float | torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The formulas of the class docstring on distances in their own units (``lookahead``: a
+        float, or ``(B, 1)`` per row)."""
         speed = zd.clamp(-self.max_speed, self.max_speed)
         approach = speed.clamp(max=0.0)  # min(0, zd)
-        distance = (z + self.lookahead * approach if self.lookahead else z).clamp(min=self.min_distance)
+        anticipates = isinstance(lookahead, torch.Tensor) or lookahead
+        distance = (z + lookahead * approach if anticipates else z).clamp(min=self.min_distance)
         gain = self.epsilon + approach * speed  # epsilon + min(0, zd) zd
         metric_gain = self.epsilon + 2.0 * approach * speed  # >= epsilon > 0
         metric = (metric_gain / distance**4).clamp(max=self.max_metric)
@@ -142,6 +153,31 @@ class CollisionBarrier(nn.Module):
         acceleration = 4.0 * self.alpha / (distance**2 * metric_gain) + 2.0 * gain * rate**2 / (metric_gain * distance)
         acceleration = acceleration.clamp(-self.max_acceleration, self.max_acceleration)
         return metric, metric * acceleration
+
+
+class RowBarrier:
+    """A :class:`CollisionBarrier` whose ``length_scale`` and ``lookahead`` are set per row, ``(B, 1)``
+    each (:meth:`CollisionBarrier.per_row`): a row gets what the barrier with its row's settings gives,
+    to round-off, so a batch of tasks that run differently tuned barriers takes one solve."""
+
+    def __init__(self, barrier: CollisionBarrier, length_scale: torch.Tensor, lookahead: torch.Tensor) -> None:
+        if length_scale.dim() != 2 or length_scale.shape[1] != 1 or lookahead.shape != length_scale.shape:
+            raise ValueError(
+                "RowBarrier needs length_scale and lookahead of shape (B, 1), got "
+                f"{tuple(length_scale.shape)} and {tuple(lookahead.shape)}"
+            )
+        self.barrier, self.length_scale, self.lookahead = barrier, length_scale, lookahead
+
+    def __call__(self, z: torch.Tensor, zd: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """:param z: distances ``(B, m)``. :param zd: ``(B, m)``. :return: ``M (B, m, m)``, ``f (B, m)``."""
+        metric, force = self.diagonal_rmp(z, zd)
+        return diagonal_metric(metric), force
+
+    def diagonal_rmp(self, z: torch.Tensor, zd: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`CollisionBarrier.diagonal_rmp` with each row's settings."""
+        scale = self.length_scale.to(z.dtype)
+        metric, force = self.barrier._unit_rmp(z / scale, zd / scale, self.lookahead.to(z.dtype))
+        return metric / scale**2, force / scale
 
 
 class Damping(nn.Module):
@@ -216,6 +252,29 @@ class VelocityCap(nn.Module):
         return weight, -weight * self.gain * torch.sign(xd) * excess
 
 
+Setting = float | torch.Tensor  # a float, or (B, 1): one value per row
+
+
+def goal_attractor_rmp(
+    x: torch.Tensor, xd: torch.Tensor, w_u: Setting, w_l: Setting, sigma: Setting, alpha: Setting, eta: Setting, gain: Setting
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """:class:`GoalAttractor`'s formulas on the offset ``x (B, m)`` and ``xd (B, m)``; each setting a
+    float or ``(B, 1)``, so one call serves rows tuned differently. :return: ``M (B, m, m)``, ``f (B, m)``."""
+    squared_norm = (x * x).sum(dim=1, keepdim=True)
+    tiny = torch.finfo(x.dtype).tiny
+    norm = squared_norm.clamp(min=tiny).sqrt()
+    beta = torch.exp(-squared_norm / (2.0 * sigma**2))
+    weight = (w_u - w_l) * beta + w_l
+    # tanh(alpha n) / n -> alpha as n -> 0: the pull is smooth through the goal.
+    pull = gain * weight * torch.tanh(alpha * norm) / norm * x
+    weight_gradient = -beta * (w_u - w_l) / sigma**2 * x
+    curvature = (xd * weight_gradient).sum(dim=1, keepdim=True) * xd - 0.5 * (xd * xd).sum(
+        dim=1, keepdim=True
+    ) * weight_gradient
+    metric = weight.unsqueeze(-1) * torch.eye(x.shape[1], dtype=x.dtype, device=x.device)
+    return metric, -pull - eta * weight * xd - curvature
+
+
 class GoalAttractor(nn.Module):
     """RMPflow's goal attractor (Cheng et al. 2018, Sec. 5.1) on the goal offset ``x = y - g``.
 
@@ -243,19 +302,7 @@ class GoalAttractor(nn.Module):
 
     def forward(self, x: torch.Tensor, xd: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """:param x: goal offset ``(B, m)``. :param xd: ``(B, m)``. :return: ``M (B, m, m)``, ``f (B, m)``."""
-        squared_norm = (x * x).sum(dim=1, keepdim=True)
-        tiny = torch.finfo(x.dtype).tiny
-        norm = squared_norm.clamp(min=tiny).sqrt()
-        beta = torch.exp(-squared_norm / (2.0 * self.sigma**2))
-        weight = (self.w_u - self.w_l) * beta + self.w_l
-        # tanh(alpha n) / n -> alpha as n -> 0: the pull is smooth through the goal.
-        pull = self.gain * weight * torch.tanh(self.alpha * norm) / norm * x
-        weight_gradient = -beta * (self.w_u - self.w_l) / self.sigma**2 * x
-        curvature = (xd * weight_gradient).sum(dim=1, keepdim=True) * xd - 0.5 * (xd * xd).sum(
-            dim=1, keepdim=True
-        ) * weight_gradient
-        metric = weight.unsqueeze(-1) * torch.eye(x.shape[1], dtype=x.dtype, device=x.device)
-        return metric, -pull - self.eta * weight * xd - curvature
+        return goal_attractor_rmp(x, xd, self.w_u, self.w_l, self.sigma, self.alpha, self.eta, self.gain)
 
     def bind(self, goal: torch.Tensor) -> LeafRMP:
         """The leaf RMP on the position ``y`` for goals ``(B, m)``: this attractor on ``y - g``

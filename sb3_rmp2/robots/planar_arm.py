@@ -16,11 +16,12 @@ from torch import nn
 
 from sb3_rmp2.envs.spec import PlanarArmSpec
 from sb3_rmp2.rmp.contract import GoalRMP, LeafRMP, TaskMap, bind_goal_rmp
-from sb3_rmp2.rmp.rmps import CollisionBarrier, Damping, MaskedRMP, VelocityCap
+from sb3_rmp2.rmp.rmps import CollisionBarrier, Damping, MaskedRMP, RowBarrier, VelocityCap
 from sb3_rmp2.rmp.taskmaps import distance_to_circles
+from sb3_rmp2.robots.planar_arm_candidates import candidate_rows
 from sb3_rmp2.robots.planar_arm_kinematics import planar_arm_joint_positions, planar_arm_link_points
 from sb3_rmp2.robots.planar_arm_rollout import rollout_env_config, simulate_planar_arm
-from sb3_rmp2.robots.planar_arm_route import JointRouteAttractor
+from sb3_rmp2.robots.planar_arm_route import JointRouteAttractor, RouteRows
 from sb3_rmp2.robots.reaching import ReachingGraph, goal_features, obstacle_features
 from sb3_rmp2.robots.registry import Robot, register_robot
 from sb3_rmp2.robots.rollout_selection import RolloutOutcome, RolloutSelector
@@ -120,12 +121,13 @@ def planar_arm_graph(
     centers: torch.Tensor,
     radii: torch.Tensor,
     active: torch.Tensor,
-    barrier: CollisionBarrier,
+    barrier: CollisionBarrier | RowBarrier,
     damping: Damping,
     fractions: torch.Tensor,
     velocity_cap: VelocityCap | None = None,
     barrier_margin: float = 0.0,
     joint_route: JointRouteAttractor | None = None,
+    route_rows: RouteRows | None = None,
 ) -> tuple[TaskMap, list[LeafRMP]]:
     """Task map and leaf RMPs of a planar N-link arm reaching among circular obstacles.
 
@@ -141,10 +143,11 @@ def planar_arm_graph(
     :param velocity_cap: a joint-space leaf such as :class:`VelocityCap`, or ``None``.
     :param barrier_margin: added to every radius the barriers see, see :func:`control_point_margin`.
     :param joint_route: a :class:`JointRouteAttractor`, or ``None``.
+    :param route_rows: the route's settings per row (a planned graph's candidates), or ``None``.
     """
     joint_leaves = [] if velocity_cap is None else [velocity_cap]
     if joint_route is not None:
-        joint_leaves.append(joint_route.bind_scene(goal, centers, radii, active, link_lengths))
+        joint_leaves.append(joint_route.bind_scene(goal, centers, radii, active, link_lengths, route_rows))
     point_active = active.unsqueeze(1).expand(-1, len(link_lengths) * len(fractions), -1).reshape(active.shape[0], -1)
     grown = radii + barrier_margin
 
@@ -256,6 +259,7 @@ class PlanarArmGraph(ReachingGraph):
         self.register_buffer("link_lengths", torch.full((spec.n_links,), spec.link_length), persistent=False)
         self.register_buffer("fractions", torch.tensor(tuple(fractions)), persistent=False)
         self.rollout_selector, self.rollout_candidates, self.rollout_config = None, None, None
+        self.candidate_rows, self._row_choices = None, None
         if rollout_candidates is not None:
             own = dict(
                 fractions=fractions,
@@ -273,16 +277,31 @@ class PlanarArmGraph(ReachingGraph):
             )
             self.rollout_config = rollout_env_config(spec, rollout_config)
             self.rollout_selector = RolloutSelector(len(self.rollout_candidates))
+            # The candidates as rows of this graph's leaves where they can be (planar_arm_candidates):
+            # one solve for a batch of mixed candidates instead of one per candidate.
+            self.candidate_rows = candidate_rows(self, self.rollout_candidates)
 
     def solve(self, observation: torch.Tensor, backend: str | None = None) -> torch.Tensor:
         """:meth:`RMPGraph.solve`, ``(B, n_obs) -> (B, n)``; with ``rollout_candidates``, each row
-        solved by its task's candidate (its observations already checked here, so its solve directly)."""
+        solved as its task's candidate (rollout_selection)."""
         if self.rollout_selector is None:
             return super().solve(observation, backend)
-        # Each task's candidate (rollout_selection), then each candidate's rows through its own graph.
         spec = self.spec
         scene = torch.cat((observation[:, spec.goal], observation[:, spec.obstacles]), dim=1)
         choices = self.rollout_selector.choose(observation, scene, self._simulate)
+        return self.solve_as(choices, observation, backend)
+
+    def solve_as(self, choices: torch.Tensor, observation: torch.Tensor, backend: str | None = None) -> torch.Tensor:
+        """``(B, n_obs) -> (B, n)``: each row solved as candidate ``choices (B,)`` (long) of a planned graph:
+        in one solve of this graph's leaves with each row's settings where the candidates allow
+        (:attr:`candidate_rows`), else each candidate's rows through its own graph (observations
+        already checked, so its solve directly)."""
+        if self.candidate_rows is not None:
+            self._row_choices = choices  # read by build, for this solve only
+            try:
+                return super().solve(observation, backend)
+            finally:
+                self._row_choices = None
         rows, parts = [], []
         for candidate in choices.unique().tolist():
             these = (choices == candidate).nonzero().squeeze(1)
@@ -290,12 +309,16 @@ class PlanarArmGraph(ReachingGraph):
             parts.append(self.rollout_candidates[candidate].solve(observation[these], backend))
         return torch.cat(parts)[torch.cat(rows).argsort()]
 
-    def _simulate(self, candidate: int, observation: torch.Tensor) -> RolloutOutcome:
-        """Candidate ``candidate``'s episodes from the states ``(B, n_obs)``."""
-        return simulate_planar_arm(self.rollout_candidates[candidate], observation, self.rollout_config)
+    def _simulate(self, choices: torch.Tensor, observation: torch.Tensor) -> RolloutOutcome:
+        """The episodes from the states ``(B, n_obs)``, each row run as candidate ``choices (B,)``."""
+        return simulate_planar_arm(lambda state: self.solve_as(choices, state), self.spec, observation, self.rollout_config)
 
     def build(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, TaskMap, list[LeafRMP]]:
         c = self.context(observation)
+        barrier, route_rows = self.barrier, None
+        if self._row_choices is not None:  # a planned graph's rows, each with its candidate's settings
+            barrier = self.candidate_rows.barrier(self.barrier, self._row_choices)
+            route_rows = self.candidate_rows.route(self._row_choices)
         task_map, leaves = planar_arm_graph(
             self.goal_rmp,
             self.link_lengths.to(observation.dtype),
@@ -303,12 +326,13 @@ class PlanarArmGraph(ReachingGraph):
             c.centers,
             c.radii,
             c.active,
-            self.barrier,
+            barrier,
             self.damping,
             self.fractions.to(observation.dtype),
             self.velocity_cap,
             self.barrier_margin,
             self.joint_route,
+            route_rows,
         )
         return c.q, c.qd, task_map, leaves
 

@@ -18,17 +18,18 @@ from sb3_rmp2.robots.rollout_selection import RolloutOutcome
 __all__ = ["rollout_env_config", "simulate_planar_arm"]
 
 
-def simulate_planar_arm(graph, observation: torch.Tensor, config) -> RolloutOutcome:
-    """Roll ``graph`` out for ``config.horizon`` steps from each row's state.
+def simulate_planar_arm(act, spec, observation: torch.Tensor, config) -> RolloutOutcome:
+    """Roll the policy ``act`` out for ``config.horizon`` steps from each row's state.
 
-    :param graph: an RMP² graph of the arm (observation ``(B, n_obs)`` -> action ``(B, n)``).
-    :param observation: ``(B, n_obs)`` in the env's layout (``graph.spec``): the start states.
+    :param act: the deterministic policy, observation ``(B, n_obs)`` -> action ``(B, n)`` (an arm
+        graph, or a planned graph's rows each as a given candidate).
+    :param spec: the env's ``PlanarArmSpec`` (the observation's layout).
+    :param observation: ``(B, n_obs)`` in the env's layout: the start states.
     :param config: the env's ``PlanarArmConfig`` (its dynamics, horizon, penalty and tolerance).
     :return: each row's success at the last step, whether any step collided, and its return.
     """
     from sb3_rmp2.envs.planar_arm_core import ArmTasks, observe, step_tasks
 
-    spec = graph.spec
     start = observation.detach().to("cpu", torch.float64).numpy()
     tasks = ArmTasks(
         q=start[:, spec.configuration].copy(),
@@ -43,7 +44,7 @@ def simulate_planar_arm(graph, observation: torch.Tensor, config) -> RolloutOutc
     with torch.no_grad():
         for _ in range(config.horizon):
             state = torch.as_tensor(observe(tasks), device=observation.device)  # float32, as the env hands it out
-            action = graph(state).to("cpu", torch.float32).numpy()
+            action = act(state).to("cpu", torch.float32).numpy()
             transition = step_tasks(tasks, action, config)
             collided |= transition.collision
             returns += transition.reward

@@ -35,16 +35,24 @@ the arm out of the obstacles as before.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import torch
 from torch import nn
 
 from sb3_rmp2.envs.checks import at_least, check_fields, integer
-from sb3_rmp2.rmp.rmps import GoalAttractor
+from sb3_rmp2.rmp.rmps import GoalAttractor, goal_attractor_rmp
 from sb3_rmp2.robots.planar_arm_configurations import link_clearances, three_link_goal_configurations, wrap_angles
 from sb3_rmp2.robots.planar_arm_grid import JointGridField
 
-__all__ = ["JointRouteAttractor", "straight_joint_route", "three_link_goal_configurations", "wrap_angles"]
+__all__ = [
+    "JointRouteAttractor",
+    "RouteRows",
+    "RowGrids",
+    "straight_joint_route",
+    "three_link_goal_configurations",
+    "wrap_angles",
+]
 
 # Cost that marks a route as blocked: far above any route's length (3 joints, at most 2 pi + pi + pi).
 _BLOCKED = 1e6
@@ -153,49 +161,92 @@ class JointRouteAttractor(nn.Module):
         self.attractor = GoalAttractor(w_u=weight, w_l=weight, alpha=alpha, eta=eta, gain=gain)
         self._last: tuple[tuple[torch.Tensor, ...], tuple[torch.Tensor, torch.Tensor]] | None = None
 
-    def route(self, q, goal, centers, radii, active, link_lengths) -> tuple[torch.Tensor, torch.Tensor]:
-        """:func:`straight_joint_route` with this leaf's settings, reused for the same inputs' values."""
+    def route(
+        self, q, goal, centers, radii, active, link_lengths, grids: RowGrids | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """:func:`straight_joint_route` with this leaf's settings, reused for the same inputs' values;
+        where no straight route is clear, the offset down this leaf's grid (``grids``: each row's)."""
         inputs = tuple(t.detach() for t in (q, goal, centers, radii, active))
-        if self._last is not None and all(
-            a.shape == b.shape and a.dtype == b.dtype and a.device == b.device and torch.equal(a, b)
-            for a, b in zip(inputs, self._last[0], strict=True)
+        key = inputs if grids is None else (*inputs, grids.index)
+        if (
+            self._last is not None
+            and len(key) == len(self._last[0])
+            and all(
+                a.shape == b.shape and a.dtype == b.dtype and a.device == b.device and torch.equal(a, b)
+                for a, b in zip(key, self._last[0], strict=True)
+            )
         ):
             return self._last[1]
         with torch.no_grad():
             result = straight_joint_route(
                 *inputs, link_lengths, self.margin, self.orientations, self.samples, self.points_per_link, self.candidates
             )
-            if self.grid is not None and not bool(result[1].all()):
-                result = self._grid_where_blocked(result, inputs, link_lengths)
-        self._last = (tuple(t.clone() for t in inputs), result)
+            if grids is None:
+                grids = RowGrids((self.grid,), torch.zeros(len(q), dtype=torch.long, device=q.device))
+            for number, grid in enumerate(grids.fields):
+                if grid is not None and not bool(result[1][grids.index == number].all()):
+                    result = self._grid_where_blocked(result, inputs, link_lengths, grid, grids.index == number)
+        self._last = (tuple(t.clone() for t in key), result)
         return result
 
     # Run eagerly inside a compiled solve: the search's loop length depends on the data, and its
     # cache is keyed on tensor bytes, both graph breaks that a compile would retrace.
     @torch.compiler.disable
-    def _grid_where_blocked(self, straight, inputs, link_lengths) -> tuple[torch.Tensor, torch.Tensor]:
-        """The grid's waypoint offsets in the rows where no straight route is clear."""
+    def _grid_where_blocked(
+        self, straight, inputs, link_lengths, grid: JointGridField, rows: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """``grid``'s waypoint offsets in the ``rows`` (``(B,)`` bool) where no straight route is clear."""
         offset, found = straight
-        blocked = (~found).nonzero().squeeze(1)
-        grid_offset, grid_found = self.grid.waypoint(*(t[blocked] for t in inputs), link_lengths)
+        blocked = (~found & rows).nonzero().squeeze(1)
+        grid_offset, grid_found = grid.waypoint(*(t[blocked] for t in inputs), link_lengths)
         offset, found = offset.clone(), found.clone()
         offset[blocked] = grid_offset.to(offset.dtype)
         found[blocked] = grid_found
         return offset, found
 
     def bind_scene(
-        self, goal: torch.Tensor, centers: torch.Tensor, radii: torch.Tensor, active: torch.Tensor, link_lengths: torch.Tensor
+        self,
+        goal: torch.Tensor,
+        centers: torch.Tensor,
+        radii: torch.Tensor,
+        active: torch.Tensor,
+        link_lengths: torch.Tensor,
+        rows: RouteRows | None = None,
     ):
-        """The leaf for one batch of tasks: a callable ``(q (B, 3), qd (B, 3)) -> (M (B, 3, 3), f (B, 3))``."""
+        """The leaf for one batch of tasks: a callable ``(q (B, 3), qd (B, 3)) -> (M (B, 3, 3), f (B, 3))``;
+        with ``rows``, each row's pull, metric and grid, and the leaf off where a row's ``on`` is 0."""
         if link_lengths.shape != (3,):
             shape = tuple(link_lengths.shape)
             raise ValueError(f"JointRouteAttractor is for three-link arms, got link_lengths of shape {shape}")
 
         def leaf(q: torch.Tensor, qd: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
             anchor = q.detach()
-            route, found = self.route(anchor, goal, centers, radii, active, link_lengths)
-            metric, force = self.attractor((q - anchor) - route, qd)
+            route, found = self.route(anchor, goal, centers, radii, active, link_lengths, None if rows is None else rows.grids)
+            offset = (q - anchor) - route
             on = found.to(q.dtype)
+            if rows is None:
+                metric, force = self.attractor(offset, qd)
+            else:
+                a, (weight, gain, alpha, eta) = self.attractor, (t.to(q.dtype) for t in rows.settings)
+                metric, force = goal_attractor_rmp(offset, qd, weight, weight, a.sigma, alpha, eta, gain)
+                on = on * rows.on.to(q.dtype)
             return metric * on[:, None, None], force * on[:, None]
 
         return leaf
+
+
+class RowGrids(NamedTuple):
+    """Which grid each row follows where no straight route is clear: ``fields[index[b]]``
+    (``index (B,)`` long; a ``None`` field: the leaf switches off there, as without a grid)."""
+
+    fields: tuple[JointGridField | None, ...]
+    index: torch.Tensor
+
+
+class RouteRows(NamedTuple):
+    """:class:`JointRouteAttractor`'s settings per row, for a batch whose rows are tuned differently
+    (:mod:`sb3_rmp2.robots.planar_arm_candidates`)."""
+
+    on: torch.Tensor  # (B,): 1 where the row has the route, 0 where it runs without one
+    settings: tuple[torch.Tensor, ...]  # weight, gain, alpha, eta: (B, 1) each
+    grids: RowGrids

@@ -9,10 +9,12 @@ choice, once per task:
 
 1. **Key.** A task is told apart by the bytes of its goal and obstacles (not the robot's state).
 2. **Choice.** The first time a task is seen, its row's current state is taken as the episode's
-   start. Each candidate in turn is rolled out from it (``simulate``: the env's own dynamics, the
-   candidate's deterministic action, the whole horizon) on the rows no earlier candidate reached
-   collision-free; the first that does is the task's choice. Where none does, the candidate with
-   the highest simulated return (collisions cost their penalty there) is.
+   start, and candidates are rolled out from it (``simulate``: the env's own dynamics, the
+   candidate's deterministic action, the whole horizon). The first candidate in order that reaches
+   the goal collision-free is the task's choice; where none does, the one with the highest
+   simulated return (collisions cost their penalty there). The first candidate is rolled out on
+   every new task; the others, on the tasks it did not reach, all in one batch: a solve costs
+   about as much for a few rows as for many, so one rollout of the rest is cheaper than one each.
 3. **Cache.** The choice is kept (``cache_size`` tasks, the oldest go first), so a rollout, an NPG
    update on the same observations and every later step of the episode use the same candidate.
 
@@ -43,8 +45,8 @@ class RolloutOutcome(NamedTuple):
     returns: torch.Tensor  # float64: the episode's return
 
 
-# simulate(candidate index, observation (B, n_obs)) -> the candidate's outcome from those states
-Simulate = Callable[[int, torch.Tensor], RolloutOutcome]
+# simulate(candidates (B,) long, observation (B, n_obs)) -> each row's outcome, run as its candidate
+Simulate = Callable[[torch.Tensor, torch.Tensor], RolloutOutcome]
 
 
 class RolloutSelector:
@@ -82,22 +84,23 @@ class RolloutSelector:
 
     def _first_reaching(self, observation: torch.Tensor, simulate: Simulate) -> torch.Tensor:
         """``(B,)``: the first candidate that reaches each row collision-free, else the best return."""
-        batch = observation.shape[0]
-        choice = torch.full((batch,), -1, dtype=torch.long)
-        best_return = torch.full((batch,), -torch.inf, dtype=torch.float64)
-        best = torch.zeros(batch, dtype=torch.long)
-        for candidate in range(self.candidates):
-            open_rows = (choice < 0).nonzero().squeeze(1)
-            if len(open_rows) == 0:
-                break
-            outcome = simulate(candidate, observation[open_rows.to(observation.device)])
-            success, collided, returns = (t.detach().cpu() for t in outcome)
-            reached = success & ~collided
-            choice[open_rows[reached]] = candidate
-            better = returns.to(torch.float64) > best_return[open_rows]
-            best_return[open_rows[better]] = returns.to(torch.float64)[better]
-            best[open_rows[better]] = candidate
-        return torch.where(choice >= 0, choice, best)
+        batch, device = observation.shape[0], observation.device
+        first = simulate(torch.zeros(batch, dtype=torch.long, device=device), observation)
+        success, collided, returns = (t.detach().cpu() for t in first)
+        choice = torch.where(success & ~collided, 0, -1)
+        open_rows = (choice < 0).nonzero().squeeze(1)
+        if self.candidates == 1 or len(open_rows) == 0:
+            return choice.clamp(min=0)
+        # The other candidates on the open rows, together: row r of candidate c at c * n_open + r.
+        later = torch.arange(1, self.candidates).repeat_interleave(len(open_rows))
+        rows = open_rows.repeat(self.candidates - 1)
+        rest = simulate(later.to(device), observation[rows.to(device)])
+        success, collided, rest_returns = (t.detach().cpu().view(self.candidates - 1, -1) for t in rest)
+        reached = success & ~collided  # (candidates - 1, n_open)
+        all_returns = torch.cat((returns[open_rows].to(torch.float64).unsqueeze(0), rest_returns.to(torch.float64)))
+        first_reached = torch.where(reached.any(0), reached.long().argmax(0) + 1, all_returns.argmax(0))
+        choice[open_rows] = first_reached
+        return choice
 
     def clear(self) -> None:
         """Forget every task's choice (say, after the candidates' weights changed)."""
