@@ -69,6 +69,21 @@ def test_the_route_keeps_its_margin_from_an_obstacle_in_the_way():
     assert route.abs().sum() > unchecked.abs().sum()  # the clear route is a detour
 
 
+def test_the_leaf_keeps_a_tasks_goal_configurations_only_while_the_tasks_stay_the_same():
+    """The route leaf reuses the last batch's goal configurations on the same tasks (a rollout's
+    next step) and computes them again for others: its routes are straight_joint_route's each time."""
+    leaf = JointRouteAttractor()
+    q = torch.tensor([[0.3, -1.0, 2.0], [0.0, 0.0, 0.0]], dtype=torch.float64)
+    first = (torch.tensor([[0.0, 0.7], [0.2, 0.5]], dtype=torch.float64), *scene([(0.35, 0.35, 0.08)]))
+    second = (torch.tensor([[0.0, 0.7], [-0.4, 0.1]], dtype=torch.float64), *scene([(0.3, 0.4, 0.08)]))
+    first = (first[0], *(t.expand(2, *t.shape[1:]) for t in first[1:]))
+    second = (second[0], *(t.expand(2, *t.shape[1:]) for t in second[1:]))
+    for tasks, arm in ((first, q), (first, q + 0.2), (second, q), (first, q)):
+        route = leaf.route(arm, *tasks, LENGTHS)
+        expected = straight_joint_route(arm, *tasks, LENGTHS)
+        torch.testing.assert_close(route, expected, rtol=0, atol=0)
+
+
 def test_no_clear_route_switches_the_leaf_off():
     q = torch.zeros(1, 3, dtype=torch.float64)
     goal = torch.tensor([[0.0, 0.7]], dtype=torch.float64)

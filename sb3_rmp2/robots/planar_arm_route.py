@@ -49,6 +49,7 @@ __all__ = [
     "JointRouteAttractor",
     "RouteRows",
     "RowGrids",
+    "clear_goal_configurations",
     "straight_joint_route",
     "three_link_goal_configurations",
     "wrap_angles",
@@ -78,6 +79,7 @@ def straight_joint_route(
     samples: int = 8,
     points_per_link: int = 3,
     candidates: int = 12,
+    goal_configurations: tuple[torch.Tensor, torch.Tensor] | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """The shortest straight joint-space route to a goal configuration whose links stay ``margin`` clear.
 
@@ -89,6 +91,8 @@ def straight_joint_route(
     :param points_per_link: points checked on each link, evenly spaced, its end included.
     :param candidates: routes checked along their way, the shortest to clear goal configurations
         (of ``4 * orientations``: two goal configurations per direction, each base turn both ways).
+    :param goal_configurations: :func:`clear_goal_configurations` of these tasks with these
+        settings, if already computed (they depend on the task only, not on ``q``).
     :return: the route's joint offset ``(B, 3)`` (zero where none is clear) and ``(B,)`` bool, True
         where a route is clear.
     """
@@ -96,8 +100,11 @@ def straight_joint_route(
     lengths = link_lengths.to(dtype)
     fractions = torch.arange(1, points_per_link + 1, dtype=dtype, device=device) / points_per_link
     scene = (lengths, fractions, centers, radii, active)
-    targets, reachable = three_link_goal_configurations(goal, lengths, orientations)
-    end_clear = reachable & (link_clearances(targets, *scene) >= margin)  # (B, C)
+    if goal_configurations is None:
+        goal_configurations = clear_goal_configurations(
+            goal, centers, radii, active, link_lengths, margin, orientations, points_per_link
+        )
+    targets, end_clear = goal_configurations  # (B, C, 3), (B, C)
     short_way = wrap_angles(targets - q.unsqueeze(1))  # (B, C, 3)
     long_way = short_way.clone()
     long_way[..., 0] -= torch.sign(short_way[..., 0]) * 2 * math.pi
@@ -115,6 +122,24 @@ def straight_joint_route(
     found = clear.any(dim=1)
     offset = offsets[torch.arange(batch, device=device), best]
     return torch.where(found.unsqueeze(1), offset, torch.zeros_like(offset)), found
+
+
+def clear_goal_configurations(
+    goal: torch.Tensor,
+    centers: torch.Tensor,
+    radii: torch.Tensor,
+    active: torch.Tensor,
+    link_lengths: torch.Tensor,
+    margin: float = 0.07,
+    orientations: int = 36,
+    points_per_link: int = 3,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`straight_joint_route`'s goal configurations ``(B, C, 3)`` and ``(B, C)`` bool, True
+    where one is within reach and its links keep ``margin`` from every obstacle (arguments as there)."""
+    lengths = link_lengths.to(goal.dtype)
+    fractions = torch.arange(1, points_per_link + 1, dtype=goal.dtype, device=goal.device) / points_per_link
+    targets, reachable = three_link_goal_configurations(goal, lengths, orientations)
+    return targets, reachable & (link_clearances(targets, lengths, fractions, centers, radii, active) >= margin)
 
 
 class JointRouteAttractor(nn.Module):
@@ -160,6 +185,7 @@ class JointRouteAttractor(nn.Module):
         check_fields(self, _ARGUMENT_RULES)
         self.attractor = GoalAttractor(w_u=weight, w_l=weight, alpha=alpha, eta=eta, gain=gain)
         self._last: tuple[tuple[torch.Tensor, ...], tuple[torch.Tensor, torch.Tensor]] | None = None
+        self._last_scene: tuple[tuple[torch.Tensor, ...], tuple[torch.Tensor, torch.Tensor]] | None = None
 
     def route(
         self, q, goal, centers, radii, active, link_lengths, grids: RowGrids | None = None
@@ -179,7 +205,14 @@ class JointRouteAttractor(nn.Module):
             return self._last[1]
         with torch.no_grad():
             result = straight_joint_route(
-                *inputs, link_lengths, self.margin, self.orientations, self.samples, self.points_per_link, self.candidates
+                *inputs,
+                link_lengths,
+                self.margin,
+                self.orientations,
+                self.samples,
+                self.points_per_link,
+                self.candidates,
+                self._goal_configurations(inputs[1:], link_lengths),
             )
             if grids is None:
                 grids = RowGrids((self.grid,), torch.zeros(len(q), dtype=torch.long, device=q.device))
@@ -188,6 +221,20 @@ class JointRouteAttractor(nn.Module):
                     result = self._grid_where_blocked(result, inputs, link_lengths, grid, grids.index == number)
         self._last = (tuple(t.clone() for t in key), result)
         return result
+
+    def _goal_configurations(self, scene: tuple[torch.Tensor, ...], link_lengths: torch.Tensor):
+        """:func:`clear_goal_configurations` of the batch's tasks (goal, centers, radii, active),
+        kept for the next call on the same tasks: a rollout's steps and an update's passes see
+        the same tasks again, with the arm elsewhere."""
+        last = self._last_scene
+        if last is not None and all(
+            a.shape == b.shape and a.dtype == b.dtype and a.device == b.device and torch.equal(a, b)
+            for a, b in zip(scene, last[0], strict=True)
+        ):
+            return last[1]
+        computed = clear_goal_configurations(*scene, link_lengths, self.margin, self.orientations, self.points_per_link)
+        self._last_scene = (tuple(t.clone() for t in scene), computed)
+        return computed
 
     # Run eagerly inside a compiled solve: the search's loop length depends on the data, and its
     # cache is keyed on tensor bytes, both graph breaks that a compile would retrace.
