@@ -254,3 +254,13 @@ def test_an_evaluation_lists_each_episodes_success_in_task_order():
     assert np.mean(evaluation.episode_successes) == evaluation.success_rate
     first_two = evaluate_planar_arm(policy, 2, seed=50_000)  # robot i runs task seed + i
     assert first_two.episode_successes == evaluation.episode_successes[:2]
+
+
+def test_planned_arm_speed_solves_the_candidates_both_ways_with_the_same_outcomes(capsys):
+    from sb3_rmp2.bench import planned_arm_speed
+
+    ratio, differ = planned_arm_speed.main(["--episodes", "3"])
+    assert ratio > 0 and differ == []
+    assert "rows of one solve" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        planned_arm_speed.main(["--episodes", "0"])
