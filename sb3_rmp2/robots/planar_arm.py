@@ -213,7 +213,10 @@ class PlanarArmGraph(ReachingGraph):
         episode reaches the goal (:class:`~sb3_rmp2.robots.rollout_selection.RolloutSelector`,
         :func:`~sb3_rmp2.robots.planar_arm_rollout.simulate_planar_arm`): each a dict of this
         graph's arguments replacing its own (``{}``: this configuration), sharing its goal RMP.
-        ``None``: this configuration alone.
+        ``None``: this configuration alone. Candidates that change only the route's pull, metric,
+        damping, grid or presence and the barrier's length scale and lookahead run as per-row
+        settings of this graph's leaves, one solve for a mixed batch
+        (:mod:`~sb3_rmp2.robots.planar_arm_candidates`); others, each through its own graph.
     :param rollout_config: ``PlanarArmConfig`` fields of the env the rollouts simulate (default:
         the spec's arm with the env's defaults, horizon 100).
     :param solver_options: ``backend``, ``max_action``, ``compile_solve``, ``solve_in_float64``,
