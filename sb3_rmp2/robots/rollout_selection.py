@@ -91,7 +91,7 @@ class RolloutSelector:
         open_rows = (choice < 0).nonzero().squeeze(1)
         if self.candidates == 1 or len(open_rows) == 0:
             return choice.clamp(min=0)
-        # The other candidates on the open rows, together: row r of candidate c at c * n_open + r.
+        # The other candidates on the open rows, together: candidate c's row r at (c - 1) * n_open + r.
         later = torch.arange(1, self.candidates).repeat_interleave(len(open_rows))
         rows = open_rows.repeat(self.candidates - 1)
         rest = simulate(later.to(device), observation[rows.to(device)])
