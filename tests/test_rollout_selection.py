@@ -11,7 +11,13 @@ import torch
 from sb3_rmp2.envs.spec import PlanarArmSpec
 from sb3_rmp2.evaluation import evaluate_planar_arm
 from sb3_rmp2.policies import RMP2Policy
-from sb3_rmp2.robots.planar_arm import ARM_BARRIER, ARM_ROLLOUT_CANDIDATES, PLANAR_ARM_GRAPHS, PlanarArmGraph
+from sb3_rmp2.robots.planar_arm import (
+    ARM_BARRIER,
+    ARM_FALLBACK_CANDIDATES,
+    ARM_ROLLOUT_CANDIDATES,
+    PLANAR_ARM_GRAPHS,
+    PlanarArmGraph,
+)
 from sb3_rmp2.robots.planar_arm_rollout import rollout_env_config, simulate_planar_arm
 from sb3_rmp2.robots.rollout_selection import RolloutOutcome, RolloutSelector
 from sb3_rmp2.vec_env import ReachingVecEnv
@@ -135,12 +141,14 @@ def test_the_planned_graphs_share_one_goal_rmp_and_keep_the_arms_barrier_or_a_st
     assert not graph.compile_solve and not any(candidate.compile_solve for candidate in graph.rollout_candidates)
 
 
+@pytest.mark.parametrize("graph_name", ["route_planned", "route_planned_fallback"])
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
-def test_the_candidates_as_rows_of_one_solve_give_what_their_own_graphs_give(dtype):
+def test_the_candidates_as_rows_of_one_solve_give_what_their_own_graphs_give(dtype, graph_name):
     """The shipped candidates run as per-row settings of the planned graph's leaves: each row's
-    action, and the gradient of the residual's weights, as that candidate's own graph gives them."""
+    action, and the gradient of the residual's weights, as that candidate's own graph gives them
+    (a prior candidate's own graph is the residual's prior alone: no gradient)."""
     torch.manual_seed(0)
-    graph = PlanarArmGraph(PlanarArmSpec(), **PLANAR_ARM_GRAPHS["route_planned"]).to(dtype)
+    graph = PlanarArmGraph(PlanarArmSpec(), **PLANAR_ARM_GRAPHS[graph_name]).to(dtype)
     assert graph.candidate_rows is not None
     with torch.no_grad():  # a residual that acts (it starts at zero)
         for parameter in graph.goal_rmp.parameters():
@@ -150,12 +158,12 @@ def test_the_candidates_as_rows_of_one_solve_give_what_their_own_graphs_give(dty
     observation = torch.as_tensor(starts.reset(), dtype=dtype)
     observation[:, graph.spec.velocity] = torch.randn(12, 3, dtype=dtype) * 0.5  # moving, not at rest
     # Each task as each candidate (a wrong route switch, pull, barrier or grid shows on these rows).
-    candidates = len(ARM_ROLLOUT_CANDIDATES)
+    candidates = len(graph.rollout_candidates)
     observation, choices = observation.repeat(candidates, 1), torch.arange(candidates).repeat_interleave(12)
     as_rows = graph.solve_as(choices, observation)
     (as_rows**2).sum().backward()
     rows_gradient = [parameter.grad.clone() for parameter in graph.goal_rmp.parameters()]
-    graph.zero_grad()
+    graph.zero_grad(set_to_none=False)
     own = torch.cat([graph.rollout_candidates[c].solve(observation[choices == c]) for c in range(candidates)])
     (own**2).sum().backward()
     tolerance = dict(rtol=1e-4, atol=1e-5) if dtype == torch.float32 else dict(rtol=1e-9, atol=1e-11)
@@ -163,6 +171,39 @@ def test_the_candidates_as_rows_of_one_solve_give_what_their_own_graphs_give(dty
     for from_rows, from_own in zip(rows_gradient, (p.grad for p in graph.goal_rmp.parameters()), strict=True):
         torch.testing.assert_close(from_rows, from_own, **tolerance)
     assert torch.isfinite(as_rows).all()
+
+
+def test_the_fallback_graph_tries_the_residuals_candidates_then_its_priors():
+    graph = PlanarArmGraph(PlanarArmSpec(), **PLANAR_ARM_GRAPHS["route_planned_fallback"])
+    shipped = len(ARM_ROLLOUT_CANDIDATES)
+    assert PLANAR_ARM_GRAPHS["route_planned_fallback"]["rollout_candidates"] == ARM_FALLBACK_CANDIDATES
+    assert all(candidate.goal_rmp is graph.goal_rmp for candidate in graph.rollout_candidates[:shipped])
+    assert all(candidate.goal_rmp is graph.goal_rmp.prior for candidate in graph.rollout_candidates[shipped:])
+    assert len(list(graph.parameters())) == len(list(graph.goal_rmp.parameters()))
+    assert graph.candidate_rows.learned_on.tolist() == [1.0] * shipped + [0.0] * shipped
+
+
+def test_a_task_its_prior_reaches_the_fallback_graph_reaches_whatever_the_residual():
+    """A residual with large random weights, which alone loses tasks its prior reaches: with the
+    prior as the fallback candidate the planned graph reaches every task the prior reaches."""
+    env = gym.make(ARM)
+    tasks, seed = 8, 900_002
+
+    def evaluated(graph, kwargs):
+        torch.manual_seed(3)
+        policy = RMP2Policy(env.observation_space, env.action_space, lambda _: 0.0, graph=graph, graph_kwargs=kwargs)
+        with torch.no_grad():
+            for parameter in policy.graph.goal_rmp.parameters():
+                parameter.normal_(0.0, 1.0)
+        policy.set_training_mode(False)
+        return np.array(evaluate_planar_arm(policy, tasks, seed=seed).episode_successes)
+
+    plain = {"compile_solve": False}
+    prior = evaluated("route_grid_attractor", plain)
+    residual = evaluated("route_grid", plain)
+    assert (prior & ~residual).any()  # the residual alone loses a task the prior reaches
+    fallback = evaluated("route_grid", dict(plain, rollout_candidates=[{}, {"learned": False}]))
+    assert (fallback >= prior).all() and (fallback >= residual).all()
 
 
 def test_candidates_that_differ_in_more_than_row_settings_run_through_their_own_graphs():
@@ -186,6 +227,11 @@ def test_candidates_that_differ_in_more_than_row_settings_run_through_their_own_
         (dict(rollout_candidates={"joint_route": False}), "rollout_candidates must be a non-empty list"),
         (dict(rollout_candidates=[{}, {"goal_rmp": "learned"}]), r"rollout_candidates\[1\] must be a dict of some of"),
         (dict(rollout_candidates=[{}, 3]), r"rollout_candidates\[1\]"),
+        (
+            dict(rollout_candidates=[{}, {"learned": False}]),
+            r"rollout_candidates\[1\] has learned=False, which needs a residual",
+        ),
+        (dict(rollout_candidates=[{"learned": 0}]), r"rollout_candidates\[0\]\['learned'\] must be True or False"),
         (dict(rollout_candidates=[{}], rollout_config={"link_length": 0.3}), "rollout_config must be a dict of"),
         (dict(rollout_candidates=[{}], rollout_config={"horizon": 0}), "horizon"),
     ],

@@ -600,18 +600,31 @@ class ResidualGoalRMP(LearnedGoalRMP):
         fraction = (nearest / self.yield_within).clamp(0.0, 1.0)
         return fraction * fraction * (3.0 - 2.0 * fraction)
 
-    def bind_scene(self, goal: torch.Tensor, centers: torch.Tensor, radii: torch.Tensor, active: torch.Tensor) -> LeafRMP:
+    def bind_scene(
+        self,
+        goal: torch.Tensor,
+        centers: torch.Tensor,
+        radii: torch.Tensor,
+        active: torch.Tensor,
+        row_weight: torch.Tensor | None = None,
+    ) -> LeafRMP:
         """The leaf RMP on the position ``x`` for goals ``(B, m)`` among obstacles (``centers
         (B, K, m)``, ``radii (B, K)``, ``active (B, K)`` bool); with ``yield_within``, the learned
-        part yields near them."""
-        return lambda x, xd: self(
-            x,
-            xd,
-            goal,
-            None,
-            self.learned_weight(x, centers, radii, active),
-            self.prior.target(x, goal, centers, radii, active, xd),
-        )
+        part yields near them. ``row_weight (B, 1)``, if given, scales the learned part per row
+        too (0: that row runs the prior alone, as a planned graph's prior candidates do)."""
+
+        def leaf(x: torch.Tensor, xd: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+            weight = _times_row_weight(self.learned_weight(x, centers, radii, active), row_weight, x.dtype)
+            return self(x, xd, goal, None, weight, self.prior.target(x, goal, centers, radii, active, xd))
+
+        return leaf
+
+
+def _times_row_weight(weight: torch.Tensor | None, row_weight: torch.Tensor | None, dtype: torch.dtype) -> torch.Tensor | None:
+    """A residual's learned weight ``s (B, 1)`` (``None``: 1) times a per-row weight (``None``: 1)."""
+    if row_weight is None:
+        return weight
+    return row_weight.to(dtype) if weight is None else weight * row_weight.to(dtype)
 
 
 class ObstacleAwareResidualGoalRMP(ResidualGoalRMP):
@@ -655,13 +668,21 @@ class ObstacleAwareResidualGoalRMP(ResidualGoalRMP):
         sorted_active = active.gather(1, order).unsqueeze(2)
         return torch.where(sorted_active, per_slot, per_slot.new_zeros(())).flatten(1)
 
-    def bind_scene(self, goal: torch.Tensor, centers: torch.Tensor, radii: torch.Tensor, active: torch.Tensor) -> LeafRMP:
+    def bind_scene(
+        self,
+        goal: torch.Tensor,
+        centers: torch.Tensor,
+        radii: torch.Tensor,
+        active: torch.Tensor,
+        row_weight: torch.Tensor | None = None,
+    ) -> LeafRMP:
         """As :meth:`ResidualGoalRMP.bind_scene`, the nets reading the obstacles."""
 
         def leaf(x: torch.Tensor, xd: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
             clearance = distance_to_circles(x, centers, radii)  # once, for the features and the yield
             features = self._features_of(centers - x.unsqueeze(1), clearance, active)
             weight = None if self.yield_within is None else self._weight_of(clearance, active)
+            weight = _times_row_weight(weight, row_weight, x.dtype)
             return self(x, xd, goal, features, weight, self.prior.target(x, goal, centers, radii, active, xd))
 
         return leaf

@@ -16,7 +16,7 @@ from torch import nn
 
 from sb3_rmp2.envs.spec import PlanarArmSpec
 from sb3_rmp2.rmp.contract import GoalRMP, LeafRMP, TaskMap, bind_goal_rmp
-from sb3_rmp2.rmp.rmps import CollisionBarrier, Damping, MaskedRMP, RowBarrier, VelocityCap
+from sb3_rmp2.rmp.rmps import CollisionBarrier, Damping, MaskedRMP, ResidualGoalRMP, RowBarrier, VelocityCap
 from sb3_rmp2.rmp.taskmaps import distance_to_circles
 from sb3_rmp2.robots.planar_arm_candidates import candidate_rows
 from sb3_rmp2.robots.planar_arm_kinematics import planar_arm_joint_positions, planar_arm_link_points
@@ -28,6 +28,7 @@ from sb3_rmp2.robots.rollout_selection import RolloutOutcome, RolloutSelector
 
 __all__ = [
     "ARM_BARRIER",
+    "ARM_FALLBACK_CANDIDATES",
     "ARM_ROLLOUT_CANDIDATES",
     "ARM_TUNED_ATTRACTOR",
     "PLANAR_ARM_GRAPHS",
@@ -84,6 +85,15 @@ docs/learning.md's tables whose barriers are the arm's or stronger (weaker ones,
 length scale 0.15 or 0.2, were left out: the issue keeps the barriers as they are), and checked on
 the 400 seeded 50,000: the first alone reaches 92.6 % and 94.5 %, the eight 95.5 % and 96.5 %."""
 
+ARM_FALLBACK_CANDIDATES: tuple[dict, ...] = ARM_ROLLOUT_CANDIDATES + tuple(
+    dict(candidate, learned=False) for candidate in ARM_ROLLOUT_CANDIDATES
+)
+"""``"route_planned_fallback"``'s candidates: :data:`ARM_ROLLOUT_CANDIDATES` with the learned
+residual, then the same with the residual's prior alone. A task that the prior reaches is then
+reached by the learned policy too, with the residual wherever a residual candidate reaches it:
+the residual trained on :data:`ARM_ROLLOUT_CANDIDATES` alone reached fewer of 1,000 fresh tasks
+than its prior on 7 of 8 seeds (96.35 % against 96.7 %, docs/learning.md, section 8)."""
+
 _RESIDUAL = dict(goal_rmp="residual", goal_rmp_kwargs=dict(prior_kwargs=ARM_TUNED_ATTRACTOR))
 _ATTRACTOR = dict(goal_rmp="attractor", goal_rmp_kwargs=ARM_TUNED_ATTRACTOR)
 _PLANNED = dict(
@@ -102,6 +112,7 @@ PLANAR_ARM_GRAPHS: dict[str, dict] = {
     "route_grid_attractor": dict(_ATTRACTOR, joint_route=True, joint_route_kwargs=dict(grid=True), barrier_kwargs=ARM_BARRIER),
     "route_planned": dict(_RESIDUAL, **_PLANNED),
     "route_planned_attractor": dict(_ATTRACTOR, **_PLANNED),
+    "route_planned_fallback": dict(_RESIDUAL, **dict(_PLANNED, rollout_candidates=ARM_FALLBACK_CANDIDATES)),
 }
 """``PlanarArmGraph`` arguments by name: the paper-style learned goal RMP at the end effector, a
 learned residual on :data:`ARM_TUNED_ATTRACTOR`, or that attractor alone (barriers, damping and
@@ -111,7 +122,8 @@ the attractor with a :class:`JointRouteAttractor` beside them and :data:`ROUTE_B
 ``"route_grid"`` and ``"route_grid_attractor"``: those, with the route following a
 :class:`~sb3_rmp2.robots.planar_arm_grid.JointGridField` where no straight one is clear;
 ``"route_planned"`` and ``"route_planned_attractor"``: those, each task run by the first of
-:data:`ARM_ROLLOUT_CANDIDATES` whose simulated episode reaches the goal."""
+:data:`ARM_ROLLOUT_CANDIDATES` whose simulated episode reaches the goal; ``"route_planned_fallback"``:
+the residual's, trying :data:`ARM_FALLBACK_CANDIDATES` (the prior's after the residual's)."""
 
 
 def planar_arm_graph(
@@ -128,6 +140,7 @@ def planar_arm_graph(
     barrier_margin: float = 0.0,
     joint_route: JointRouteAttractor | None = None,
     route_rows: RouteRows | None = None,
+    learned_rows: torch.Tensor | None = None,
 ) -> tuple[TaskMap, list[LeafRMP]]:
     """Task map and leaf RMPs of a planar N-link arm reaching among circular obstacles.
 
@@ -144,6 +157,8 @@ def planar_arm_graph(
     :param barrier_margin: added to every radius the barriers see, see :func:`control_point_margin`.
     :param joint_route: a :class:`JointRouteAttractor`, or ``None``.
     :param route_rows: the route's settings per row (a planned graph's candidates), or ``None``.
+    :param learned_rows: ``(B, 1)``: how much of a residual goal RMP's learned part each row runs
+        (0: its prior alone; a planned graph's prior candidates), or ``None`` for all of it.
     """
     joint_leaves = [] if velocity_cap is None else [velocity_cap]
     if joint_route is not None:
@@ -157,21 +172,27 @@ def planar_arm_graph(
         distances = distance_to_circles(points, centers, grown)  # (B, N * P, K)
         return [joints[:, -1], distances.reshape(q.shape[0], -1), q, *[q] * len(joint_leaves)]
 
-    leaves = [bind_goal_rmp(goal_rmp, goal, centers, radii, active), MaskedRMP(barrier, point_active), damping]
+    if learned_rows is None:
+        goal_leaf = bind_goal_rmp(goal_rmp, goal, centers, radii, active)
+    else:
+        goal_leaf = goal_rmp.bind_scene(goal, centers, radii, active, row_weight=learned_rows)
+    leaves = [goal_leaf, MaskedRMP(barrier, point_active), damping]
     return task_map, [*leaves, *joint_leaves]
 
 
 def check_rollout_candidates(candidates: Any, own: dict[str, Any]) -> list[dict[str, Any]]:
-    """``candidates`` as a list of dicts of :class:`PlanarArmGraph` arguments (names of ``own``),
-    refused with a ValueError naming ``rollout_candidates`` otherwise."""
+    """``candidates`` as a list of dicts of :class:`PlanarArmGraph` arguments (names of ``own``) and
+    ``learned`` (a bool), refused with a ValueError naming ``rollout_candidates`` otherwise."""
     if isinstance(candidates, (str, dict)) or not isinstance(candidates, Sequence) or len(candidates) == 0:
         raise ValueError(f"rollout_candidates must be a non-empty list of dicts of graph arguments, got {candidates!r}")
     for index, candidate in enumerate(candidates):
-        if not isinstance(candidate, dict) or not set(candidate) <= set(own):
+        if not isinstance(candidate, dict) or not set(candidate) <= {*own, "learned"}:
             raise ValueError(
-                f"rollout_candidates[{index}] must be a dict of some of {sorted(own)} "
+                f"rollout_candidates[{index}] must be a dict of some of {sorted({*own, 'learned'})} "
                 f"(the goal RMP is shared), got {candidate!r}"
             )
+        if not isinstance(candidate.get("learned", True), bool):
+            raise ValueError(f"rollout_candidates[{index}]['learned'] must be True or False, got {candidate['learned']!r}")
     return [dict(candidate) for candidate in candidates]
 
 
@@ -212,11 +233,12 @@ class PlanarArmGraph(ReachingGraph):
     :param rollout_candidates: run, per task, the first of these configurations whose simulated
         episode reaches the goal (:class:`~sb3_rmp2.robots.rollout_selection.RolloutSelector`,
         :func:`~sb3_rmp2.robots.planar_arm_rollout.simulate_planar_arm`): each a dict of this
-        graph's arguments replacing its own (``{}``: this configuration), sharing its goal RMP.
-        ``None``: this configuration alone. Candidates that change only the route's pull, metric,
-        damping, grid or presence and the barrier's length scale and lookahead run as per-row
-        settings of this graph's leaves, one solve for a mixed batch
-        (:mod:`~sb3_rmp2.robots.planar_arm_candidates`); others, each through its own graph.
+        graph's arguments replacing its own (``{}``: this configuration), sharing its goal RMP
+        (``"learned": False``: the residual goal RMP's prior alone). ``None``: this configuration
+        alone. Candidates that change only the route's pull, metric, damping, grid or presence, the
+        barrier's length scale and lookahead and ``learned`` run as per-row settings of this
+        graph's leaves, one solve for a mixed batch (:mod:`~sb3_rmp2.robots.planar_arm_candidates`);
+        others, each through its own graph.
     :param rollout_config: ``PlanarArmConfig`` fields of the env the rollouts simulate (default:
         the spec's arm with the env's defaults, horizon 100).
     :param solver_options: ``backend``, ``max_action``, ``compile_solve``, ``solve_in_float64``,
@@ -274,15 +296,31 @@ class PlanarArmGraph(ReachingGraph):
                 joint_route=joint_route,
                 joint_route_kwargs=joint_route_kwargs,
             )
+            candidates = check_rollout_candidates(rollout_candidates, own)
             self.rollout_candidates = nn.ModuleList(
-                PlanarArmGraph(spec, goal_rmp=self.goal_rmp, **{**own, **candidate}, **solver_options)
-                for candidate in check_rollout_candidates(rollout_candidates, own)
+                PlanarArmGraph(
+                    spec, goal_rmp=self._candidate_goal_rmp(index, candidate), **{**own, **candidate}, **solver_options
+                )
+                for index, candidate in enumerate(candidates)
             )
             self.rollout_config = rollout_env_config(spec, rollout_config)
             self.rollout_selector = RolloutSelector(len(self.rollout_candidates))
             # The candidates as rows of this graph's leaves where they can be (planar_arm_candidates):
             # one solve for a batch of mixed candidates instead of one per candidate.
             self.candidate_rows = candidate_rows(self, self.rollout_candidates)
+
+    def _candidate_goal_rmp(self, index: int, candidate: dict[str, Any]) -> nn.Module:
+        """The goal RMP of ``rollout_candidates[index]``: this graph's, or with ``"learned": False``
+        (popped from ``candidate``) its residual's prior alone."""
+        if candidate.pop("learned", True):
+            return self.goal_rmp
+        prior = getattr(self.goal_rmp, "prior", None)
+        if not isinstance(self.goal_rmp, ResidualGoalRMP) or prior is None:
+            raise ValueError(
+                f"rollout_candidates[{index}] has learned=False, which needs a residual goal RMP "
+                f"(goal_rmp='residual'), got {type(self.goal_rmp).__name__}"
+            )
+        return prior
 
     def solve(self, observation: torch.Tensor, backend: str | None = None) -> torch.Tensor:
         """:meth:`RMPGraph.solve`, ``(B, n_obs) -> (B, n)``; with ``rollout_candidates``, each row
@@ -318,10 +356,11 @@ class PlanarArmGraph(ReachingGraph):
 
     def build(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, TaskMap, list[LeafRMP]]:
         c = self.context(observation)
-        barrier, route_rows = self.barrier, None
+        barrier, route_rows, learned_rows = self.barrier, None, None
         if self._row_choices is not None:  # a planned graph's rows, each with its candidate's settings
             barrier = self.candidate_rows.barrier(self.barrier, self._row_choices)
             route_rows = self.candidate_rows.route(self._row_choices)
+            learned_rows = self.candidate_rows.learned(self._row_choices)
         task_map, leaves = planar_arm_graph(
             self.goal_rmp,
             self.link_lengths.to(observation.dtype),
@@ -336,6 +375,7 @@ class PlanarArmGraph(ReachingGraph):
             self.barrier_margin,
             self.joint_route,
             route_rows,
+            learned_rows,
         )
         return c.q, c.qd, task_map, leaves
 

@@ -5,7 +5,9 @@ runs each task with one of its candidates. Solving each candidate's rows apart c
 candidate in the batch, and an eager solve's cost is mostly per call (about 20 ms at 1 row, 40 ms
 at 32, 170 ms at 256 on the 2-core machine), so a rollout over 8 candidates cost up to 8 solves a
 step. The shipped candidates differ only in numbers that the leaves can read per row: the route's
-pull, metric, damping and grid, whether it is on, and the barrier's length scale and lookahead.
+pull, metric, damping and grid, whether it is on, the barrier's length scale and lookahead, and
+whether the residual goal RMP's learned part acts (a prior candidate, ``"learned": False``, runs
+its prior alone: the learned part's weight 0 on its rows).
 :class:`CandidateRows` holds those numbers per candidate; a batch's rows index them, and the
 planned graph's own leaves read each row's values (:class:`~sb3_rmp2.rmp.rmps.RowBarrier`,
 :class:`~sb3_rmp2.robots.planar_arm_route.RouteRows`), which gives each row what its candidate's
@@ -49,11 +51,19 @@ class CandidateRows(NamedTuple):
     barrier_settings: torch.Tensor  # (k, 2): the barrier's length scale and lookahead
     grids: tuple[JointGridField | None, ...]  # the distinct grids (None: no grid)
     grid_of: torch.Tensor  # (k,) long: each candidate's grid, an index into ``grids``
+    learned_on: torch.Tensor  # (k,): 1 where the goal RMP's learned part acts, 0 for its prior alone
 
     def barrier(self, barrier: CollisionBarrier, choices: torch.Tensor) -> RowBarrier:
         """``barrier`` with each row's candidate's length scale and lookahead; ``choices (B,)`` long."""
         settings = self.barrier_settings.to(choices.device)[choices]
         return barrier.per_row(settings[:, :1], settings[:, 1:])
+
+    def learned(self, choices: torch.Tensor) -> torch.Tensor | None:
+        """``(B, 1)``: the learned part's weight on rows running ``choices (B,)`` long; ``None``
+        where every candidate runs it whole (the plain goal leaf, no per-row product)."""
+        if bool(self.learned_on.all()):
+            return None
+        return self.learned_on.to(choices.device)[choices].unsqueeze(1)
 
     def route(self, choices: torch.Tensor) -> RouteRows:
         """The route leaf's settings for rows running the candidates ``choices (B,)`` long."""
@@ -77,8 +87,12 @@ def candidate_rows(graph, candidates) -> CandidateRows | None:
         return None
     barrier_rest = {k: v for k, v in _settings(graph.barrier).items() if k not in _BARRIER_PER_ROW}
     grids: list[JointGridField | None] = [route.grid]
-    route_on, route_settings, barrier_settings, grid_of = [], [], [], []
+    route_on, route_settings, barrier_settings, grid_of, learned_on = [], [], [], [], []
+    prior = getattr(graph.goal_rmp, "prior", None)
     for candidate in candidates:
+        if candidate.goal_rmp is not graph.goal_rmp and (prior is None or candidate.goal_rmp is not prior):
+            return None
+        learned_on.append(float(candidate.goal_rmp is graph.goal_rmp))
         same = (
             torch.equal(candidate.fractions, graph.fractions)
             and candidate.barrier_margin == graph.barrier_margin
@@ -109,4 +123,5 @@ def candidate_rows(graph, candidates) -> CandidateRows | None:
         barrier_settings=torch.tensor(barrier_settings, dtype=torch.float64),
         grids=tuple(grids),
         grid_of=torch.tensor(grid_of, dtype=torch.long),
+        learned_on=torch.tensor(learned_on, dtype=torch.float64),
     )
