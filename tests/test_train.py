@@ -51,6 +51,44 @@ def test_train_writes_per_seed_csv_with_every_finished_seed_in_the_folder(tmp_pa
     assert {"eval_train_success", "eval_ood_success", "training_collided_episodes", "wall_seconds"} <= set(rows[0])
 
 
+def test_later_evaluations_join_their_runs_rows_of_per_seed_csv(tmp_path):
+    from sb3_rmp2.per_seed import main as per_seed_main
+
+    cli.main(["train", "--iterations", "1", "--seeds", "0", "1", "--out", str(tmp_path), *TINY])
+    fresh = {}
+    for seed in (1, 0):  # in any order
+        run = tmp_path / f"npg-rmp2-seed{seed}"
+        fresh[seed] = cli.main(
+            ["evaluate", str(run / "model.zip"), "--eval-episodes", "3", "--seed", "20000", "--json", str(run / "fresh.json")]
+        )
+    before = (tmp_path / "per_seed.csv").read_text().splitlines()
+    per_seed_main(
+        [
+            str(tmp_path / "per_seed.csv"),
+            "--prefix",
+            "fresh",
+            *(str(tmp_path / f"npg-rmp2-seed{s}" / "fresh.json") for s in (1, 0)),
+        ]
+    )
+    with open(tmp_path / "per_seed.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert list(rows[0])[: len(before[0].split(","))] == before[0].split(",")  # the old columns first, kept
+    for row in rows:
+        result = fresh[int(row["seed"])]["ood"]
+        assert float(row["fresh_ood_success"]) == pytest.approx(result["success_rate"], rel=1e-5)
+        assert float(row["fresh_ood_return"]) == pytest.approx(result["mean_return"], rel=1e-5)
+        assert {"fresh_train_collided", "fresh_train_final_distance"} <= set(row)
+    assert [line.split(",")[:8] for line in before[1:]] == [
+        [row[c] for c in list(rows[0])[:8]] for row in rows
+    ]  # the old values as they were
+    with pytest.raises(ValueError, match=r"beside its summary\.json"):
+        per_seed_main([str(tmp_path / "per_seed.csv"), "--prefix", "fresh", str(tmp_path / "fresh.json")])
+    with pytest.raises(ValueError, match="prefix must be a word"):
+        per_seed_main(
+            [str(tmp_path / "per_seed.csv"), "--prefix", "fresh tasks", str(tmp_path / "npg-rmp2-seed0" / "fresh.json")]
+        )
+
+
 def test_evaluate_a_saved_model(tmp_path):
     cli.main(["train", "--iterations", "1", "--policy", "nn", "--algorithm", "ppo", "--out", str(tmp_path), *TINY])
     results = cli.main(["evaluate", str(tmp_path / "ppo-nn-seed0" / "model.zip"), "--eval-episodes", "3"])
