@@ -206,6 +206,47 @@ def test_a_task_its_prior_reaches_the_fallback_graph_reaches_whatever_the_residu
     assert (fallback >= prior).all() and (fallback >= residual).all()
 
 
+def test_an_evaluation_chooses_with_the_weights_it_evaluates_and_keeps_the_training_choices():
+    """train.py evaluates the same 20 test tasks every 10 iterations: each evaluation must choose
+    with the weights of the time, not keep the choices of the last one, and must leave the
+    choices of the episodes being trained alone."""
+    env = gym.make(ARM)
+    tasks, seed = 8, 900_002
+    kwargs = {"compile_solve": False, "rollout_candidates": [{}, {"learned": False}]}
+
+    def policy_with(scale: float) -> RMP2Policy:
+        torch.manual_seed(3)
+        policy = RMP2Policy(env.observation_space, env.action_space, lambda _: 0.0, graph="route_grid", graph_kwargs=kwargs)
+        with torch.no_grad():
+            for parameter in policy.graph.goal_rmp.parameters():
+                parameter.normal_(0.0, scale)
+        policy.set_training_mode(False)
+        return policy
+
+    # Weights of scale 1 lose every task to the prior candidate; of scale 0.1 they reach some of
+    # them, with other returns than the prior's.
+    policy, fresh = policy_with(1.0), policy_with(0.1)
+    training = ReachingVecEnv.from_id(ARM, 3)
+    training.seed(5)
+    training_choices = policy.graph.rollout_selector.choose(
+        *_start_and_scene(policy.graph, training.reset()), policy.graph._simulate
+    )
+    first = evaluate_planar_arm(policy, tasks, seed=seed)
+    policy.graph.goal_rmp.load_state_dict(fresh.graph.goal_rmp.state_dict())  # the weights change
+    again = evaluate_planar_arm(policy, tasks, seed=seed)
+    expected = evaluate_planar_arm(fresh, tasks, seed=seed)
+    assert again.episode_returns == expected.episode_returns
+    assert again.episode_returns != first.episode_returns  # the choices of the first would not do
+    kept = policy.graph.rollout_selector._choices
+    assert len(kept) == 3 and list(kept.values()) == training_choices.tolist()
+
+
+def _start_and_scene(graph: PlanarArmGraph, observation: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+    observation = torch.as_tensor(observation, dtype=torch.float32)
+    spec = graph.spec
+    return observation, torch.cat((observation[:, spec.goal], observation[:, spec.obstacles]), dim=1)
+
+
 def test_candidates_that_differ_in_more_than_row_settings_run_through_their_own_graphs():
     graph = PlanarArmGraph(
         PlanarArmSpec(),

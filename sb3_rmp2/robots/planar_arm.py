@@ -7,6 +7,7 @@ the end-effector leaf and every control point on the links.
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 from collections.abc import Sequence
 from typing import Any
@@ -321,6 +322,15 @@ class PlanarArmGraph(ReachingGraph):
                 f"(goal_rmp='residual'), got {type(self.goal_rmp).__name__}"
             )
         return prior
+
+    @contextlib.contextmanager
+    def evaluating(self):
+        """:meth:`RMPGraph.evaluating`; a planned graph's choices inside are made afresh and kept
+        apart from training's (:meth:`RolloutSelector.isolated`), so they are made with the weights
+        evaluated."""
+        isolated = contextlib.nullcontext() if self.rollout_selector is None else self.rollout_selector.isolated()
+        with super().evaluating(), isolated:
+            yield self
 
     def solve(self, observation: torch.Tensor, backend: str | None = None) -> torch.Tensor:
         """:meth:`RMPGraph.solve`, ``(B, n_obs) -> (B, n)``; with ``rollout_candidates``, each row

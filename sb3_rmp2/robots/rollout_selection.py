@@ -17,6 +17,8 @@ choice, once per task:
    about as much for a few rows as for many, so one rollout of the rest is cheaper than one each.
 3. **Cache.** The choice is kept (``cache_size`` tasks, the oldest go first), so a rollout, an NPG
    update on the same observations and every later step of the episode use the same candidate.
+   An evaluation chooses apart (:meth:`RolloutSelector.isolated`, which the planned graph's
+   ``evaluating`` enters): its tasks come back at the next evaluation with other weights.
 
 Every candidate is an RMPflow policy in its own right (PSD leaf metrics, its barriers), and the
 choice depends on the task alone, so each episode runs one RMPflow policy from start to end. The
@@ -26,6 +28,7 @@ changes what a rollout gives); a task seen again after the weights changed keeps
 
 from __future__ import annotations
 
+import contextlib
 from collections import OrderedDict
 from collections.abc import Callable
 from typing import NamedTuple
@@ -101,6 +104,18 @@ class RolloutSelector:
         first_reached = torch.where(reached.any(0), reached.long().argmax(0) + 1, all_returns.argmax(0))
         choice[open_rows] = first_reached
         return choice
+
+    @contextlib.contextmanager
+    def isolated(self):
+        """Inside, choices start from an empty cache and are forgotten on leaving; the choices made
+        before are kept as they were. An evaluation during training sees its tasks again at the
+        next one, after the weights changed: a choice kept from then would be stale (session 54
+        found train.py's evaluation history doing that to the first 20 test tasks)."""
+        kept, self._choices = self._choices, OrderedDict()
+        try:
+            yield self
+        finally:
+            self._choices = kept
 
     def clear(self) -> None:
         """Forget every task's choice (say, after the candidates' weights changed)."""
