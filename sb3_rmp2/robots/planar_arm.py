@@ -93,7 +93,8 @@ ARM_FALLBACK_CANDIDATES: tuple[dict, ...] = ARM_ROLLOUT_CANDIDATES + tuple(
 residual, then the same with the residual's prior alone. A task that the prior reaches is then
 reached by the learned policy too, with the residual wherever a residual candidate reaches it:
 the residual trained on :data:`ARM_ROLLOUT_CANDIDATES` alone reached fewer of 1,000 fresh tasks
-than its prior on 7 of 8 seeds (96.35 % against 96.7 %, docs/learning.md, section 8)."""
+than its prior on 7 of 8 seeds (96.35 % against 96.7 %), trained on these more on all 8 (97.05 %;
+docs/results.md, the planar arm)."""
 
 _RESIDUAL = dict(goal_rmp="residual", goal_rmp_kwargs=dict(prior_kwargs=ARM_TUNED_ATTRACTOR))
 _ATTRACTOR = dict(goal_rmp="attractor", goal_rmp_kwargs=ARM_TUNED_ATTRACTOR)
