@@ -135,13 +135,20 @@ def test_the_planned_graphs_share_one_goal_rmp_and_keep_the_arms_barrier_or_a_st
     assert PLANAR_ARM_GRAPHS["route_planned_attractor"]["rollout_candidates"] == ARM_ROLLOUT_CANDIDATES
     assert all(candidate.goal_rmp is graph.goal_rmp for candidate in graph.rollout_candidates)
     assert len(list(graph.parameters())) == len(list(graph.goal_rmp.parameters()))  # shared, counted once
-    for candidate in graph.rollout_candidates:
-        assert candidate.barrier.length_scale >= ARM_BARRIER["length_scale"]
-        assert candidate.barrier.lookahead >= ARM_BARRIER["lookahead"]
-    assert not graph.compile_solve and not any(candidate.compile_solve for candidate in graph.rollout_candidates)
+    planned = [name for name, arguments in PLANAR_ARM_GRAPHS.items() if "rollout_candidates" in arguments]
+    assert "route_planned_strong_attractor" in planned
+    for name in planned:
+        graph = PlanarArmGraph(spec, **PLANAR_ARM_GRAPHS[name])
+        assert graph.candidate_rows is not None, name  # one solve for a mixed batch
+        for candidate in graph.rollout_candidates:
+            assert candidate.barrier.length_scale >= ARM_BARRIER["length_scale"], name
+            assert candidate.barrier.lookahead >= ARM_BARRIER["lookahead"], name
+        assert not graph.compile_solve and not any(candidate.compile_solve for candidate in graph.rollout_candidates)
+    strong = PLANAR_ARM_GRAPHS["route_planned_strong_attractor"]["rollout_candidates"]
+    assert strong[: len(ARM_ROLLOUT_CANDIDATES)] == ARM_ROLLOUT_CANDIDATES  # the 8 first: their tasks keep their choice
 
 
-@pytest.mark.parametrize("graph_name", ["route_planned", "route_planned_fallback"])
+@pytest.mark.parametrize("graph_name", ["route_planned", "route_planned_fallback", "route_planned_strong_fallback"])
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
 def test_the_candidates_as_rows_of_one_solve_give_what_their_own_graphs_give(dtype, graph_name):
     """The shipped candidates run as per-row settings of the planned graph's leaves: each row's

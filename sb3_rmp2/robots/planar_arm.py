@@ -31,6 +31,7 @@ __all__ = [
     "ARM_BARRIER",
     "ARM_FALLBACK_CANDIDATES",
     "ARM_ROLLOUT_CANDIDATES",
+    "ARM_STRONG_ROUTE_CANDIDATES",
     "ARM_TUNED_ATTRACTOR",
     "PLANAR_ARM_GRAPHS",
     "ROUTE_BARRIER",
@@ -39,6 +40,7 @@ __all__ = [
     "planar_arm_graph",
     "planar_arm_joint_positions",
     "planar_arm_link_points",
+    "with_prior_fallback",
 ]
 
 
@@ -86,9 +88,29 @@ docs/learning.md's tables whose barriers are the arm's or stronger (weaker ones,
 length scale 0.15 or 0.2, were left out: the issue keeps the barriers as they are), and checked on
 the 400 seeded 50,000: the first alone reaches 92.6 % and 94.5 %, the eight 95.5 % and 96.5 %."""
 
-ARM_FALLBACK_CANDIDATES: tuple[dict, ...] = ARM_ROLLOUT_CANDIDATES + tuple(
-    dict(candidate, learned=False) for candidate in ARM_ROLLOUT_CANDIDATES
+ARM_STRONG_ROUTE_CANDIDATES: tuple[dict, ...] = ARM_ROLLOUT_CANDIDATES + tuple(
+    {"joint_route_kwargs": {"grid": {"margin": margin}, "gain": gain, "weight": weight, "eta": eta}}
+    for margin, gain, weight, eta in (
+        (0.03, 6.0, 40.0, 1.0),
+        (0.03, 6.0, 20.0, 1.0),
+        (0.05, 6.0, 40.0, 2.0),
+        (0.03, 3.0, 10.0, 1.0),
+        (0.04, 6.0, 40.0, 1.0),
+    )
 )
+""":data:`ARM_ROLLOUT_CANDIDATES` and 5 routes that pull harder, with more weight, and follow a
+grid of cells 3–5 cm clear (``"route_planned_strong_attractor"``). Picked greedily (session 54) from
+36 combinations of the grid's margin (3, 4, 5 cm), the route's pull (3, 6 rad/s²), metric (10, 20,
+40) and damping (1, 2) on the 45 of the 1,000 validation tasks seeded 60,000 that the 8 fail:
+95.5 % -> 97.3 %; on the 400 seeded 50,000, held out, 96.5 % -> 98.0 %. The barrier is the arm's."""
+
+
+def with_prior_fallback(candidates: tuple[dict, ...]) -> tuple[dict, ...]:
+    """``candidates`` (with the learned residual), then the same with the residual's prior alone."""
+    return candidates + tuple(dict(candidate, learned=False) for candidate in candidates)
+
+
+ARM_FALLBACK_CANDIDATES: tuple[dict, ...] = with_prior_fallback(ARM_ROLLOUT_CANDIDATES)
 """``"route_planned_fallback"``'s candidates: :data:`ARM_ROLLOUT_CANDIDATES` with the learned
 residual, then the same with the residual's prior alone. A task that the prior reaches is then
 reached by the learned policy too, with the residual wherever a residual candidate reaches it:
@@ -115,6 +137,10 @@ PLANAR_ARM_GRAPHS: dict[str, dict] = {
     "route_planned": dict(_RESIDUAL, **_PLANNED),
     "route_planned_attractor": dict(_ATTRACTOR, **_PLANNED),
     "route_planned_fallback": dict(_RESIDUAL, **dict(_PLANNED, rollout_candidates=ARM_FALLBACK_CANDIDATES)),
+    "route_planned_strong_attractor": dict(_ATTRACTOR, **dict(_PLANNED, rollout_candidates=ARM_STRONG_ROUTE_CANDIDATES)),
+    "route_planned_strong_fallback": dict(
+        _RESIDUAL, **dict(_PLANNED, rollout_candidates=with_prior_fallback(ARM_STRONG_ROUTE_CANDIDATES))
+    ),
 }
 """``PlanarArmGraph`` arguments by name: the paper-style learned goal RMP at the end effector, a
 learned residual on :data:`ARM_TUNED_ATTRACTOR`, or that attractor alone (barriers, damping and
@@ -125,7 +151,9 @@ the attractor with a :class:`JointRouteAttractor` beside them and :data:`ROUTE_B
 :class:`~sb3_rmp2.robots.planar_arm_grid.JointGridField` where no straight one is clear;
 ``"route_planned"`` and ``"route_planned_attractor"``: those, each task run by the first of
 :data:`ARM_ROLLOUT_CANDIDATES` whose simulated episode reaches the goal; ``"route_planned_fallback"``:
-the residual's, trying :data:`ARM_FALLBACK_CANDIDATES` (the prior's after the residual's)."""
+the residual's, trying :data:`ARM_FALLBACK_CANDIDATES` (the prior's after the residual's);
+``"route_planned_strong_attractor"``: the prior, trying :data:`ARM_STRONG_ROUTE_CANDIDATES`;
+``"route_planned_strong_fallback"``: the residual, trying those, then those with its prior alone."""
 
 
 def planar_arm_graph(
