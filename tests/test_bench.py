@@ -244,6 +244,31 @@ def test_arm_ceiling_splits_the_policys_successes_by_whether_a_clear_path_joins_
     assert "--margins must be >= 0" in capsys.readouterr().err
 
 
+def test_greedy_picks_add_the_most_tasks_each_time_and_stop_when_none_adds_one():
+    from sb3_rmp2.bench.arm_candidates import greedy_picks
+
+    table = np.array([[1, 1, 0, 0, 0], [0, 1, 1, 1, 0], [1, 0, 0, 0, 0], [0, 0, 0, 0, 0]], dtype=bool)
+    assert greedy_picks(table) == [1, 0]  # 3 tasks, then 1 more; the third row adds none then
+    assert greedy_picks(np.zeros((2, 3), dtype=bool)) == []
+
+
+def test_arm_candidates_picks_on_one_set_and_reports_the_held_out_one(capsys):
+    from sb3_rmp2.bench import arm_candidates
+
+    # Validation task 50,033 fails under the 8 shipped candidates; the route damped by 2 reaches it
+    # (and 50,034 is reached by the 8).
+    small = ["--pick-seed", "50033", "--pick-episodes", "2", "--check-episodes", "3", "--margins", "0.05"]
+    small += ["--gains", "6", "--weights", "40"]
+    rows = arm_candidates.main([*small, "--etas", "1", "2"])
+    printed = capsys.readouterr().out
+    assert "pick set (2 tasks seeded 50033): the 8 shipped reach 50.0%" in printed and printed.count('| {"grid"') == 2
+    assert [row["candidate"]["joint_route_kwargs"]["eta"] for row in rows] == [2.0] and rows[0]["pick"] == 1.0
+    assert "pick 1: " in printed
+    with pytest.raises(SystemExit):
+        arm_candidates.main([*small, "--etas", "0"])
+    assert "--etas must be numbers > 0" in capsys.readouterr().err
+
+
 def test_an_evaluation_lists_each_episodes_success_in_task_order():
     from sb3_rmp2.bench.policy_arguments import untrained_policy
     from sb3_rmp2.evaluation import evaluate_planar_arm
