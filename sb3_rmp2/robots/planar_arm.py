@@ -344,13 +344,12 @@ class PlanarArmGraph(ReachingGraph):
         (popped from ``candidate``) its residual's prior alone."""
         if candidate.pop("learned", True):
             return self.goal_rmp
-        prior = getattr(self.goal_rmp, "prior", None)
-        if not isinstance(self.goal_rmp, ResidualGoalRMP) or prior is None:
+        if not isinstance(self.goal_rmp, ResidualGoalRMP):
             raise ValueError(
                 f"rollout_candidates[{index}] has learned=False, which needs a residual goal RMP "
                 f"(goal_rmp='residual'), got {type(self.goal_rmp).__name__}"
             )
-        return prior
+        return self.goal_rmp.prior
 
     @contextlib.contextmanager
     def evaluating(self):
