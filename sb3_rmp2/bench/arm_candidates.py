@@ -119,11 +119,12 @@ def main(argv: list[str] | None = None) -> list[dict]:
             f"({time.perf_counter() - start:.0f} s)"
         )
     candidates = route_combinations(*settings)
-    tables = {}
+    tables = {}  # per set, (candidates, its failed tasks) bool
     for label, (starts, union) in sets.items():
         failed = np.flatnonzero(~union)
-        tables[label] = np.array([reached(c, starts[failed]) if len(failed) else np.zeros(0, bool) for c in candidates])
-        tables[label] = tables[label].reshape(len(candidates), len(failed))
+        tables[label] = np.zeros((len(candidates), len(failed)), dtype=bool)
+        if len(failed):
+            tables[label] = np.array([reached(candidate, starts[failed]) for candidate in candidates])
     print("| route (grid margin, pull, metric, damping) | pick set's failures reached | held-out set's |")
     print("|---|---|---|")
     for candidate, pick, check in zip(candidates, tables["pick"].sum(1), tables["check"].sum(1), strict=True):
