@@ -261,12 +261,30 @@ def test_arm_candidates_picks_on_one_set_and_reports_the_held_out_one(capsys):
     small += ["--gains", "6", "--weights", "40"]
     rows = arm_candidates.main([*small, "--etas", "1", "2"])
     printed = capsys.readouterr().out
-    assert "pick set (2 tasks seeded 50033): the 8 shipped reach 50.0%" in printed and printed.count('| {"grid"') == 2
+    assert "pick set (2 tasks seeded 50033): the 8 base candidates reach 50.0%" in printed and printed.count('| {"grid"') == 2
     assert [row["candidate"]["joint_route_kwargs"]["eta"] for row in rows] == [2.0] and rows[0]["pick"] == 1.0
     assert "pick 1: " in printed
     with pytest.raises(SystemExit):
         arm_candidates.main([*small, "--etas", "0"])
     assert "--etas must be numbers > 0" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        arm_candidates.main([*small, "--cells", "3"])
+    assert "--cells must be integers >= 4" in capsys.readouterr().err
+
+
+def test_route_combinations_leave_a_grid_setting_at_its_default_out():
+    from sb3_rmp2.bench.arm_candidates import route_combinations
+    from sb3_rmp2.robots.planar_arm_grid import JointGridField
+
+    session_54 = route_combinations([0.03], [6.0], [40.0], [1.0])
+    assert session_54 == [{"joint_route_kwargs": {"grid": {"margin": 0.03}, "gain": 6.0, "weight": 40.0, "eta": 1.0}}]
+    finer = route_combinations([0.03], [6.0], [40.0], [1.0], cells=[32, 48], lookaheads=[3])
+    assert [c["joint_route_kwargs"]["grid"] for c in finer] == [
+        {"margin": 0.03, "lookahead": 3},
+        {"margin": 0.03, "cells": 48, "lookahead": 3},
+    ]
+    default = JointGridField()  # the defaults left out are the grid's own
+    assert (default.cells, default.lookahead) == (32, 2)
 
 
 def test_an_evaluation_lists_each_episodes_success_in_task_order():
