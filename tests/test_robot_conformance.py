@@ -110,7 +110,12 @@ FAST_BACKENDS = tuple(sorted(set(BACKENDS) - {"direct"}))
 # A planned graph's action is one of its candidates' (each a configuration of the arm's graph, the
 # others here are the same code); comparing backends on it would add 100-step rollouts of each
 # candidate per backend (tests/test_rollout_selection.py checks the dispatch).
-ROLLOUT_PLANNED_GRAPHS = {"route_planned", "route_planned_fallback", "route_planned_strong_fallback"}
+ROLLOUT_PLANNED_GRAPHS = {
+    "route_planned",
+    "route_planned_fallback",
+    "route_planned_strong_fallback",
+    "route_planned_fine_fallback",
+}
 BACKEND_CASES = [
     pytest.param(
         env_id, FAST_BACKENDS, "direct", marks=[pytest.mark.slow] if env_id in URDF_ENV_IDS else [], id=f"{env_id}-vs-direct"
@@ -175,6 +180,7 @@ SLOW_SAFETY_GRAPHS = {
     ("sb3_rmp2/PlanarArmReach-v0", "route_planned"),
     ("sb3_rmp2/PlanarArmReach-v0", "route_planned_fallback"),
     ("sb3_rmp2/PlanarArmReach-v0", "route_planned_strong_fallback"),
+    ("sb3_rmp2/PlanarArmReach-v0", "route_planned_fine_fallback"),
 }
 SAFETY_CASES = [
     pytest.param(eval_id, arguments, graph, marks=[pytest.mark.slow] if (eval_id, graph) in SLOW_SAFETY_GRAPHS else [])

@@ -146,9 +146,13 @@ def test_the_planned_graphs_share_one_goal_rmp_and_keep_the_arms_barrier_or_a_st
         assert not graph.compile_solve and not any(candidate.compile_solve for candidate in graph.rollout_candidates)
     strong = PLANAR_ARM_GRAPHS["route_planned_strong_attractor"]["rollout_candidates"]
     assert strong[: len(ARM_ROLLOUT_CANDIDATES)] == ARM_ROLLOUT_CANDIDATES  # the 8 first: their tasks keep their choice
+    fine = PLANAR_ARM_GRAPHS["route_planned_fine_attractor"]["rollout_candidates"]
+    assert fine[: len(strong)] == strong and len(fine) == len(strong) + 5  # the 13 first, then the 5 finer grids
 
 
-@pytest.mark.parametrize("graph_name", ["route_planned", "route_planned_fallback", "route_planned_strong_fallback"])
+@pytest.mark.parametrize(
+    "graph_name", ["route_planned", "route_planned_fallback", "route_planned_strong_fallback", "route_planned_fine_fallback"]
+)
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
 def test_the_candidates_as_rows_of_one_solve_give_what_their_own_graphs_give(dtype, graph_name):
     """The shipped candidates run as per-row settings of the planned graph's leaves: each row's

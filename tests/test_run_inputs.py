@@ -56,8 +56,9 @@ def test_the_refusals_list_what_was_expected(tmp_path, capsys):
     error = refused(["train", "--env", "sb3_rmp2/PlanarArmReach-v0", "--graph", "learned", "--out", "o", *TINY], capsys)
     assert (
         "['attractor', 'paper', 'residual', 'route', 'route_attractor', 'route_grid', 'route_grid_attractor', "
-        "'route_planned', 'route_planned_attractor', 'route_planned_fallback', 'route_planned_strong_attractor', "
-        "'route_planned_strong_fallback', 'route_scaled', 'route_scaled_attractor']"
+        "'route_planned', 'route_planned_attractor', 'route_planned_fallback', 'route_planned_fine_attractor', "
+        "'route_planned_fine_fallback', 'route_planned_strong_attractor', 'route_planned_strong_fallback', 'route_scaled', "
+        "'route_scaled_attractor']"
         in error
         and "planar_arm" in error
     )

@@ -30,6 +30,7 @@ from sb3_rmp2.robots.rollout_selection import RolloutOutcome, RolloutSelector
 __all__ = [
     "ARM_BARRIER",
     "ARM_FALLBACK_CANDIDATES",
+    "ARM_FINE_ROUTE_CANDIDATES",
     "ARM_ROLLOUT_CANDIDATES",
     "ARM_STRONG_ROUTE_CANDIDATES",
     "ARM_TUNED_ATTRACTOR",
@@ -104,6 +105,24 @@ grid of cells 3–5 cm clear (``"route_planned_strong_attractor"``). Picked gree
 40) and damping (1, 2) on the 45 of the 1,000 validation tasks seeded 60,000 that the 8 fail:
 95.5 % -> 97.3 %; on the 400 seeded 50,000, held out, 96.5 % -> 98.0 %. The barrier is the arm's."""
 
+ARM_FINE_ROUTE_CANDIDATES: tuple[dict, ...] = ARM_STRONG_ROUTE_CANDIDATES + tuple(
+    {"joint_route_kwargs": {"grid": grid, "gain": gain, "weight": 40.0, "eta": eta}}
+    for grid, gain, eta in (
+        ({"margin": 0.04, "cells": 48, "lookahead": 1}, 10.0, 2.0),
+        ({"margin": 0.03, "cells": 48}, 6.0, 1.0),
+        ({"margin": 0.04, "lookahead": 3}, 10.0, 1.0),
+        ({"margin": 0.04, "cells": 48, "lookahead": 1}, 6.0, 1.0),
+        ({"margin": 0.03, "lookahead": 1}, 10.0, 2.0),
+    )
+)
+""":data:`ARM_STRONG_ROUTE_CANDIDATES` and 5 routes with metric 40 along finer grids (48 angles a
+joint, not 32) or nearer waypoints (1 or 3 steps ahead, not 2), pulling at 6 or 10 rad/s²
+(``"route_planned_fine_attractor"``). Picked greedily (session 55) from 144 combinations of the
+grid's margin (3, 4, 5 cm), cells (32, 48) and lookahead (1, 2, 3) and the route's pull (6, 10),
+metric (20, 40) and damping (1, 2), on the 72 of the 2,000 validation tasks seeded 70,000 that the
+13 fail, each pick adding at least 2 of them: 96.4 % -> 97.5 %; on the 1,000 seeded 50,000, held
+out, 97.2 % -> 98.0 %. The barrier is the arm's."""
+
 
 def with_prior_fallback(candidates: tuple[dict, ...]) -> tuple[dict, ...]:
     """``candidates`` (with the learned residual), then the same with the residual's prior alone."""
@@ -141,6 +160,10 @@ PLANAR_ARM_GRAPHS: dict[str, dict] = {
     "route_planned_strong_fallback": dict(
         _RESIDUAL, **dict(_PLANNED, rollout_candidates=with_prior_fallback(ARM_STRONG_ROUTE_CANDIDATES))
     ),
+    "route_planned_fine_attractor": dict(_ATTRACTOR, **dict(_PLANNED, rollout_candidates=ARM_FINE_ROUTE_CANDIDATES)),
+    "route_planned_fine_fallback": dict(
+        _RESIDUAL, **dict(_PLANNED, rollout_candidates=with_prior_fallback(ARM_FINE_ROUTE_CANDIDATES))
+    ),
 }
 """``PlanarArmGraph`` arguments by name: the paper-style learned goal RMP at the end effector, a
 learned residual on :data:`ARM_TUNED_ATTRACTOR`, or that attractor alone (barriers, damping and
@@ -153,7 +176,9 @@ the attractor with a :class:`JointRouteAttractor` beside them and :data:`ROUTE_B
 :data:`ARM_ROLLOUT_CANDIDATES` whose simulated episode reaches the goal; ``"route_planned_fallback"``:
 the residual's, trying :data:`ARM_FALLBACK_CANDIDATES` (the prior's after the residual's);
 ``"route_planned_strong_attractor"``: the prior, trying :data:`ARM_STRONG_ROUTE_CANDIDATES`;
-``"route_planned_strong_fallback"``: the residual, trying those, then those with its prior alone."""
+``"route_planned_strong_fallback"``: the residual, trying those, then those with its prior alone;
+``"route_planned_fine_attractor"`` and ``"route_planned_fine_fallback"``: the same with
+:data:`ARM_FINE_ROUTE_CANDIDATES`."""
 
 
 def planar_arm_graph(
