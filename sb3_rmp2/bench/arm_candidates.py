@@ -19,6 +19,7 @@ test tasks' 10,000s. Session 54's run (the defaults) chose
 from __future__ import annotations
 
 import argparse
+import inspect
 import itertools
 import json
 import time
@@ -33,12 +34,14 @@ from sb3_rmp2.robots.planar_arm import (
     PLANAR_ARM_GRAPHS,
     PlanarArmGraph,
 )
+from sb3_rmp2.robots.planar_arm_grid import JointGridField
 from sb3_rmp2.robots.planar_arm_rollout import rollout_env_config, simulate_planar_arm
 from sb3_rmp2.vec_env import ReachingVecEnv
 
 ARM_ENV = "sb3_rmp2/PlanarArmReach-v0"
 BASES = {"rollout": ARM_ROLLOUT_CANDIDATES, "strong": ARM_STRONG_ROUTE_CANDIDATES}
-_GRID_DEFAULTS = {"cells": 32, "lookahead": 2}  # JointGridField's; left out of a candidate that keeps them
+# JointGridField's own defaults, read off its signature; a candidate that keeps one leaves it out.
+_GRID_DEFAULTS = {name: inspect.signature(JointGridField).parameters[name].default for name in ("cells", "lookahead")}
 
 
 def task_starts(episodes: int, seed: int) -> torch.Tensor:
@@ -82,7 +85,9 @@ def greedy_picks(table: np.ndarray) -> list[int]:
     return picks
 
 
-def route_combinations(margins, gains, weights, etas, cells=(32,), lookaheads=(2,)) -> list[dict]:
+def route_combinations(
+    margins, gains, weights, etas, cells=(_GRID_DEFAULTS["cells"],), lookaheads=(_GRID_DEFAULTS["lookahead"],)
+) -> list[dict]:
     """Candidates (``PlanarArmGraph`` arguments): the route with the grid, per combination (a grid
     setting at its default left out, so the candidate reads as session 54's)."""
     combinations = []
@@ -107,8 +112,11 @@ def main(argv: list[str] | None = None) -> list[dict]:
     parser.add_argument("--check-seed", type=int, default=50000, help="the held-out set's first seed (default: 50000)")
     parser.add_argument("--check-episodes", type=int, default=400, help="its tasks (default: 400)")
     parser.add_argument("--margins", type=float, nargs="+", default=[0.03, 0.04, 0.05], help="grid margins (m)")
-    parser.add_argument("--cells", type=int, nargs="+", default=[32], help="grid angles per joint (default: 32)")
-    parser.add_argument("--lookaheads", type=int, nargs="+", default=[2], help="grid steps to the waypoint (default: 2)")
+    cells, lookahead = _GRID_DEFAULTS["cells"], _GRID_DEFAULTS["lookahead"]
+    parser.add_argument("--cells", type=int, nargs="+", default=[cells], help=f"grid angles per joint (default: {cells})")
+    parser.add_argument(
+        "--lookaheads", type=int, nargs="+", default=[lookahead], help=f"grid steps to the waypoint (default: {lookahead})"
+    )
     parser.add_argument("--gains", type=float, nargs="+", default=[3.0, 6.0], help="route pulls (rad/s^2)")
     parser.add_argument("--weights", type=float, nargs="+", default=[10.0, 20.0, 40.0], help="route metrics")
     parser.add_argument("--etas", type=float, nargs="+", default=[1.0, 2.0], help="route damping")
