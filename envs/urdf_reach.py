@@ -289,12 +289,35 @@ class URDFReachEnv(gym.Env):
                 continue
             self.centers[placed], self.radii[placed] = center, radius
             placed += 1
+        return self.start_task(start_q, np.zeros_like(start_q), self.goal, self.centers, self.radii), {}
+
+    def start_task(
+        self, q: np.ndarray, qd: np.ndarray, goal: np.ndarray, centers: np.ndarray, radii: np.ndarray
+    ) -> np.ndarray:
+        """Start an episode of the given task from the given state, as :meth:`reset` ends: a
+        planner's copy of the env plays a task it read off an observation this way
+        (:mod:`sb3_rmp2.robots.urdf_arm_rollout`). Returns the observation.
+
+        :param q: ``(d,)`` joint angles; ``qd``: ``(d,)`` joint velocities.
+        :param goal: ``(3,)``; ``centers``: ``(K, 3)``; ``radii``: ``(K,)``, empty slots last with radius
+            ``PLACEHOLDER_RADIUS`` (``K`` the env's ``max_obstacles``).
+        """
+        centers, radii = np.asarray(centers, dtype=np.float64), np.asarray(radii, dtype=np.float64)
+        if centers.shape != self.centers.shape or radii.shape != self.radii.shape:
+            raise ValueError(
+                f"centers and radii must have shapes {self.centers.shape} and {self.radii.shape}, "
+                f"got {centers.shape} and {radii.shape}"
+            )
+        for body in self.obstacle_bodies:
+            self._p.removeBody(body, physicsClientId=self.client)
+        self.goal, self.centers, self.radii = np.array(goal, dtype=np.float64), centers.copy(), radii.copy()
+        placed = int((self.radii > 0).sum())
         self.obstacle_bodies = [self._sphere(c, r) for c, r in zip(self.centers[:placed], self.radii[:placed], strict=True)]
-        self._set_configuration(start_q)
+        self._set_configuration(np.asarray(q, dtype=np.float64), np.asarray(qd, dtype=np.float64))
         self.steps = 0
         if self.render_mode is not None:
             self._mark_goal()
-        return self._observe(), {}
+        return self._observe()
 
     # --- rendering -------------------------------------------------------------------------------
     def _mark_goal(self) -> None:

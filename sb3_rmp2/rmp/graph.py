@@ -235,6 +235,19 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
         """``observation (B, n_obs) -> (q (B, d), qd (B, d), task_map, leaf_rmps)``."""
 
     def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        self.check_input(observation)
+        if self.uses_compiled_solve():
+            return self._compiled_solve(observation)
+        # CPU time of this process, not wall time: on a machine busy with other work the eager
+        # solves would otherwise look slow and a short run would compile (a CI run did).
+        start = time.process_time()
+        action = self.solve(observation)
+        self.eager_solve_seconds += time.process_time() - start
+        return action
+
+    def check_input(self, observation: torch.Tensor) -> None:
+        """Refuse, with a ValueError naming the rows, an observation batch that is not ``(B, n_obs)``,
+        holds NaN, inf or magnitudes over :attr:`max_observation`, or fails :meth:`check_observation`."""
         if observation.dim() != 2 or observation.shape[1] != self.observation_size:
             raise ValueError(f"observation must have shape (B, {self.observation_size}), got {tuple(observation.shape)}")
         too_large = ~(observation.abs() <= self.max_observation)  # NaN compares False: caught here too
@@ -248,14 +261,6 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
                 f"observation magnitudes must be <= max_observation={self.max_observation:g}; rows {rows[:10]} exceed it"
             )
         self.check_observation(observation)
-        if self.uses_compiled_solve():
-            return self._compiled_solve(observation)
-        # CPU time of this process, not wall time: on a machine busy with other work the eager
-        # solves would otherwise look slow and a short run would compile (a CI run did).
-        start = time.process_time()
-        action = self.solve(observation)
-        self.eager_solve_seconds += time.process_time() - start
-        return action
 
     def solve(self, observation: torch.Tensor, backend: str | None = None) -> torch.Tensor:
         """The action of checked observations, ``(B, n_obs) -> (B, d)``, in the observation's dtype,

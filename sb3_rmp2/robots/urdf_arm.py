@@ -15,6 +15,7 @@ joints (:class:`~sb3_rmp2.rmp.posture.PostureRMP`).
 
 from __future__ import annotations
 
+import contextlib
 import functools
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -26,12 +27,14 @@ from sb3_rmp2.envs.robot_file import POSTURE_KEYS, RobotDescription
 from sb3_rmp2.envs.spec import URDFReachSpec
 from sb3_rmp2.rmp.contract import LeafRMP, TaskMap, bind_goal_rmp
 from sb3_rmp2.rmp.posture import PostureRMP
-from sb3_rmp2.rmp.rmps import CollisionBarrier, MaskedRMP, VelocityCap
+from sb3_rmp2.rmp.rmps import CollisionBarrier, MaskedRMP, ResidualGoalRMP, VelocityCap
 from sb3_rmp2.robots.collision_spheres import link_spheres
 from sb3_rmp2.robots.kinematic_tree import AttachedPoints, KinematicTree
 from sb3_rmp2.robots.reaching import ReachingGraph
 from sb3_rmp2.robots.registry import Robot, register_robot
+from sb3_rmp2.robots.rollout_selection import RolloutOutcome, RolloutSelector
 from sb3_rmp2.robots.urdf import URDFTree, read_urdf
+from sb3_rmp2.robots.urdf_arm_rollout import simulate_urdf_arm
 
 __all__ = ["URDF_ARM_GRAPHS", "URDFArmGraph", "lowered_limits", "raised_limits", "robot_urdf", "sphere_pairs"]
 
@@ -39,9 +42,12 @@ URDF_ARM_GRAPHS: dict[str, dict] = {
     "paper": {},
     "residual": dict(goal_rmp="residual"),
     "attractor": dict(goal_rmp="attractor"),
+    "residual_fallback": dict(goal_rmp="residual", prior_fallback=True),
 }
 """``URDFArmGraph`` arguments by name: the learned goal RMP from scratch, a learned residual on the
-robot file's tuned attractor (``[prior]``; train.py's default), or that attractor alone."""
+robot file's tuned attractor (``[prior]``; train.py's default), that attractor alone, or the
+residual with the attractor as its fallback on the tasks where a simulated episode of the residual
+does not reach the goal and one of the attractor does (``prior_fallback``)."""
 
 
 @functools.cache
@@ -65,6 +71,10 @@ class URDFArmGraph(ReachingGraph):
     :param joint_lower_limits: raised lower joint limits, instead of the file's.
     :param posture_kwargs: :class:`~sb3_rmp2.rmp.posture.PostureRMP` arguments over the file's
         ``[posture]`` (``target`` as a list in ``actuated_joints`` order); ``{"weight": 0}``: no posture leaf.
+    :param prior_fallback: per task, run the residual's prior alone where the residual's simulated
+        episode does not reach the goal collision-free (needs ``goal_rmp="residual"``; see
+        :meth:`forward`). Each episode then runs one RMPflow policy, the residual's or its prior's,
+        with every barrier of the graph.
     :param solver_options: ``backend``, ``max_action``, ``compile_solve``, ``solve_in_float64``,
         ``compile_after_seconds`` of :class:`RMPGraph`.
     """
@@ -83,6 +93,7 @@ class URDFArmGraph(ReachingGraph):
         self_collision_pairs: Sequence[tuple[str, str]] | None = None,
         joint_lower_limits: Mapping[str, float] | None = None,
         posture_kwargs: Mapping[str, Any] | None = None,
+        prior_fallback: bool = False,
         **solver_options: Any,
     ) -> None:
         if not isinstance(spec, URDFReachSpec):
@@ -129,6 +140,83 @@ class URDFArmGraph(ReachingGraph):
             max_speed = min(max_speed, robot.max_joint_speed)
         self.velocity_cap = VelocityCap(max_speed=max_speed, soft_speed=min(robot.soft_joint_speed, 0.9 * max_speed))
         self.posture = posture_rmp(robot, self.kinematics.actuated, self.lower, self.upper, posture_kwargs)
+        if not isinstance(prior_fallback, bool):
+            raise ValueError(f"prior_fallback must be True or False, got {prior_fallback!r}")
+        self.prior_fallback = prior_fallback
+        self.prior_graph, self.rollout_selector, self._rollout_rows = None, None, 0
+        if prior_fallback:
+            if not isinstance(self.goal_rmp, ResidualGoalRMP):
+                raise ValueError(
+                    f"prior_fallback=True needs a residual goal RMP (goal_rmp='residual'), got {type(self.goal_rmp).__name__}"
+                )
+            same = dict(
+                barrier_kwargs=barrier_kwargs,
+                damping_kwargs=damping_kwargs,
+                joint_limit_kwargs=joint_limit_kwargs,
+                sphere_counts=sphere_counts,
+                self_collision_pairs=self_collision_pairs,
+                joint_lower_limits=joint_lower_limits,
+                posture_kwargs=posture_kwargs,
+            )
+            self.prior_graph = URDFArmGraph(spec, goal_rmp=self.goal_rmp.prior, **same, **solver_options)
+            self.rollout_selector = RolloutSelector(2)  # 0: the residual, 1: its prior alone
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        """The action ``(B, n_obs) -> (B, d)``; with ``prior_fallback``, each row's task is run by the
+        residual or by its prior alone, the first of the two whose episode, simulated from the task's
+        first observation (:func:`~sb3_rmp2.robots.urdf_arm_rollout.simulate_urdf_arm`), reaches the
+        goal collision-free, else the one with the higher simulated return; chosen once per task
+        (:class:`~sb3_rmp2.robots.rollout_selection.RolloutSelector`)."""
+        if self.rollout_selector is None:
+            return super().forward(observation)
+        self.check_input(observation)
+        spec = self.spec
+        scene = torch.cat((observation[:, spec.goal], observation[:, spec.obstacles]), dim=1)
+        return self.act_as(self.rollout_selector.choose(observation, scene, self._simulate), observation)
+
+    def act_as(self, choices: torch.Tensor, observation: torch.Tensor) -> torch.Tensor:
+        """``(B, n_obs) -> (B, d)``: the residual's action on the rows whose ``choices (B,)`` is 0, its
+        prior's on those where it is 1. Both solve the whole batch (a compiled solve is compiled per
+        batch size; a subset's would be one more compile each); the prior's without gradients, as it
+        has no trainable parameters."""
+        on_prior = choices.to(observation.device) == 1
+        if on_prior.all() and not torch.is_grad_enabled():  # a rollout of the prior alone
+            return self.prior_graph(observation)
+        action = super().forward(observation)
+        if on_prior.any():
+            with torch.no_grad():
+                prior = self.prior_graph(observation)
+            action = torch.where(on_prior.unsqueeze(1), prior, action)
+        return action
+
+    def _simulate(self, choices: torch.Tensor, observation: torch.Tensor) -> RolloutOutcome:
+        """The episodes from the states ``(B, n_obs)``, each row run as candidate ``choices (B,)``; the
+        solves padded to the largest batch simulated so far, so that the open rows of a batch reuse
+        its compiled solve."""
+        rows = len(observation)
+        size = self._rollout_rows = max(rows, self._rollout_rows)
+        padded_choices = torch.cat((choices, choices[:1].expand(size - rows)))
+
+        def act(state: torch.Tensor) -> torch.Tensor:
+            return self.act_as(padded_choices, torch.cat((state, state[:1].expand(size - rows, -1))))[:rows]
+
+        return simulate_urdf_arm(act, self.spec, observation)
+
+    @contextlib.contextmanager
+    def evaluating(self):
+        """:meth:`RMPGraph.evaluating`, the prior's graph too; with ``prior_fallback`` the choices inside
+        are made afresh and forgotten on leaving (:meth:`RolloutSelector.isolated`): an evaluation's
+        tasks come back at the next one with other weights."""
+        if self.rollout_selector is None:
+            with super().evaluating():
+                yield self
+            return
+        rows, self._rollout_rows = self._rollout_rows, 0
+        try:
+            with super().evaluating(), self.prior_graph.evaluating(), self.rollout_selector.isolated():
+                yield self
+        finally:
+            self._rollout_rows = rows
 
     def build(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, TaskMap, list[LeafRMP]]:
         c = self.context(observation)
