@@ -109,8 +109,10 @@ def observations(env_id: str, n: int = 16) -> torch.Tensor:
 FAST_BACKENDS = tuple(sorted(set(BACKENDS) - {"direct"}))
 # A planned graph's action is one of its candidates' (each a configuration of the arm's graph, the
 # others here are the same code); comparing backends on it would add 100-step rollouts of each
-# candidate per backend (tests/test_rollout_selection.py checks the dispatch).
+# candidate per backend (tests/test_rollout_selection.py and tests/test_urdf_arm_fallback.py check
+# the dispatch).
 ROLLOUT_PLANNED_GRAPHS = {
+    "residual_fallback",
     "route_planned",
     "route_planned_fallback",
     "route_planned_strong_fallback",
@@ -200,11 +202,12 @@ def test_random_learned_weights_never_collide(eval_id, arguments, graph, initial
 
 
 URDF_SAFETY_CASES = [
-    # ~4 s each: CI checks the training distribution, the slow set the others too
-    pytest.param(env_id, label, graph, marks=[] if label == "train" else [pytest.mark.slow])
+    # ~4 s each: CI checks the paper's graph on the training distribution, the slow set the rest
+    # (the fallback graph rolls each task out first: about twice the time)
+    pytest.param(env_id, label, graph, marks=[] if (label, graph) == ("train", "paper") else [pytest.mark.slow])
     for env_id in URDF_ENV_IDS
     for label in EPISODE_EVALUATION_TASKS[env_id]
-    for graph in ("paper",)
+    for graph in ("paper", "residual_fallback")
 ]
 
 
