@@ -47,7 +47,7 @@ URDF_ARM_GRAPHS: dict[str, dict] = {
 """``URDFArmGraph`` arguments by name: the learned goal RMP from scratch, a learned residual on the
 robot file's tuned attractor (``[prior]``; train.py's default), that attractor alone, or the
 residual with the attractor as its fallback on the tasks where a simulated episode of the residual
-does not reach the goal and one of the attractor does (``prior_fallback``)."""
+does not reach the goal (``prior_fallback``; see :meth:`URDFArmGraph.forward`)."""
 
 
 @functools.cache
