@@ -17,7 +17,7 @@ from torch import nn
 
 from sb3_rmp2.envs.spec import PlanarArmSpec
 from sb3_rmp2.rmp.contract import GoalRMP, LeafRMP, TaskMap, bind_goal_rmp
-from sb3_rmp2.rmp.rmps import CollisionBarrier, Damping, MaskedRMP, ResidualGoalRMP, RowBarrier, VelocityCap
+from sb3_rmp2.rmp.rmps import CollisionBarrier, Damping, MaskedRMP, RowBarrier, VelocityCap
 from sb3_rmp2.rmp.taskmaps import distance_to_circles
 from sb3_rmp2.robots.planar_arm_candidates import candidate_rows
 from sb3_rmp2.robots.planar_arm_kinematics import planar_arm_joint_positions, planar_arm_link_points
@@ -369,12 +369,7 @@ class PlanarArmGraph(ReachingGraph):
         (popped from ``candidate``) its residual's prior alone."""
         if candidate.pop("learned", True):
             return self.goal_rmp
-        if not isinstance(self.goal_rmp, ResidualGoalRMP):
-            raise ValueError(
-                f"rollout_candidates[{index}] has learned=False, which needs a residual goal RMP "
-                f"(goal_rmp='residual'), got {type(self.goal_rmp).__name__}"
-            )
-        return self.goal_rmp.prior
+        return self.residual_prior(f"rollout_candidates[{index}] has learned=False, which")
 
     @contextlib.contextmanager
     def evaluating(self):

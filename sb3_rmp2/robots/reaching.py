@@ -145,6 +145,16 @@ class ReachingGraph(RMPGraph):
     def check_observation(self, observation: torch.Tensor) -> None:
         check_reaching_observation(self.spec, observation)
 
+    def residual_prior(self, needed_by: str) -> nn.Module:
+        """The hand-specified prior of this graph's residual goal RMP: the goal RMP a candidate run
+        "without learning" uses. A ValueError starting with ``needed_by`` where the goal RMP is no
+        :class:`ResidualGoalRMP`."""
+        if not isinstance(self.goal_rmp, ResidualGoalRMP):
+            raise ValueError(
+                f"{needed_by} needs a residual goal RMP (goal_rmp='residual'), got {type(self.goal_rmp).__name__}"
+            )
+        return self.goal_rmp.prior
+
     def context(self, observation: torch.Tensor) -> ReachingContext:
         spec = self.spec
         radii = spec.obstacle_radii(observation)

@@ -27,7 +27,7 @@ from sb3_rmp2.envs.robot_file import POSTURE_KEYS, RobotDescription
 from sb3_rmp2.envs.spec import URDFReachSpec
 from sb3_rmp2.rmp.contract import LeafRMP, TaskMap, bind_goal_rmp
 from sb3_rmp2.rmp.posture import PostureRMP
-from sb3_rmp2.rmp.rmps import CollisionBarrier, MaskedRMP, ResidualGoalRMP, VelocityCap
+from sb3_rmp2.rmp.rmps import CollisionBarrier, MaskedRMP, VelocityCap
 from sb3_rmp2.robots.collision_spheres import link_spheres
 from sb3_rmp2.robots.kinematic_tree import AttachedPoints, KinematicTree
 from sb3_rmp2.robots.reaching import ReachingGraph
@@ -145,10 +145,7 @@ class URDFArmGraph(ReachingGraph):
         self.prior_fallback = prior_fallback
         self.prior_graph, self.rollout_selector, self._rollout_rows = None, None, 0
         if prior_fallback:
-            if not isinstance(self.goal_rmp, ResidualGoalRMP):
-                raise ValueError(
-                    f"prior_fallback=True needs a residual goal RMP (goal_rmp='residual'), got {type(self.goal_rmp).__name__}"
-                )
+            prior = self.residual_prior("prior_fallback=True")
             same = dict(
                 barrier_kwargs=barrier_kwargs,
                 damping_kwargs=damping_kwargs,
@@ -158,7 +155,7 @@ class URDFArmGraph(ReachingGraph):
                 joint_lower_limits=joint_lower_limits,
                 posture_kwargs=posture_kwargs,
             )
-            self.prior_graph = URDFArmGraph(spec, goal_rmp=self.goal_rmp.prior, **same, **solver_options)
+            self.prior_graph = URDFArmGraph(spec, goal_rmp=prior, **same, **solver_options)
             self.rollout_selector = RolloutSelector(2)  # 0: the residual, 1: its prior alone
 
     def forward(self, observation: torch.Tensor) -> torch.Tensor:
