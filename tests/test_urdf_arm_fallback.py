@@ -84,7 +84,7 @@ def test_prior_fallback_is_refused_without_a_residual_and_when_not_a_bool():
         graph_of("residual", prior_fallback="yes")
 
 
-def scripted_outcomes(monkeypatch, graph, residual_reaches: list[bool]) -> list[tuple[list[int], int]]:
+def scripted_outcomes(monkeypatch, graph, residual_reaches: list[bool]) -> list[list[int]]:
     """Replace the graph's PyBullet rollouts: the residual (candidate 0) reaches the task of row ``i``
     iff ``residual_reaches[i]``, the prior (1) always does. Returns each call's candidates."""
     calls = []
@@ -155,11 +155,11 @@ def test_rollouts_of_a_few_open_rows_are_padded_to_the_batch_and_give_their_own_
     observation = torch.as_tensor(env.reset(seed=10_001)[0][None])
     graph._rollout_rows = 3
     solved = []
-    solve = graph.prior_graph.forward
-    graph.prior_graph.forward = lambda x: solved.append(len(x)) or solve(x)
+    solve = graph.prior_graph.act_checked
+    graph.prior_graph.act_checked = lambda x: solved.append(len(x)) or solve(x)
     with torch.no_grad():
         padded = graph._simulate(torch.ones(1, dtype=torch.long), observation)
-    graph.prior_graph.forward = solve
+    graph.prior_graph.act_checked = solve
     alone = simulate_urdf_arm(graph.prior_graph, env.task_spec, observation)
     assert set(solved) == {3}
     for padded_part, alone_part in zip(padded, alone, strict=True):

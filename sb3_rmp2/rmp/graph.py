@@ -236,6 +236,12 @@ class RMPGraph(nn.Module, metaclass=abc.ABCMeta):
 
     def forward(self, observation: torch.Tensor) -> torch.Tensor:
         self.check_input(observation)
+        return self.act_checked(observation)
+
+    def act_checked(self, observation: torch.Tensor) -> torch.Tensor:
+        """``(B, n_obs) -> (B, d)``: :meth:`forward` on an observation :meth:`check_input` already
+        accepted (compiled or eager, as :meth:`uses_compiled_solve` says); a graph that solves one
+        checked batch several ways calls it to check once."""
         if self.uses_compiled_solve():
             return self._compiled_solve(observation)
         # CPU time of this process, not wall time: on a machine busy with other work the eager

@@ -173,16 +173,17 @@ class URDFArmGraph(ReachingGraph):
 
     def act_as(self, choices: torch.Tensor, observation: torch.Tensor) -> torch.Tensor:
         """``(B, n_obs) -> (B, d)``: the residual's action on the rows whose ``choices (B,)`` is 0, its
-        prior's on those where it is 1. Both solve the whole batch (a compiled solve is compiled per
+        prior's on those where it is 1, for an observation already checked (:meth:`forward` checks a
+        policy's; a rollout's come from the env). Both solve the whole batch (a compiled solve is compiled per
         batch size; a subset's would be one more compile each); the prior's without gradients, as it
         has no trainable parameters."""
         on_prior = choices.to(observation.device) == 1
         if on_prior.all() and not torch.is_grad_enabled():  # a rollout of the prior alone
-            return self.prior_graph(observation)
-        action = super().forward(observation)
+            return self.prior_graph.act_checked(observation)
+        action = self.act_checked(observation)
         if on_prior.any():
             with torch.no_grad():
-                prior = self.prior_graph(observation)
+                prior = self.prior_graph.act_checked(observation)
             action = torch.where(on_prior.unsqueeze(1), prior, action)
         return action
 
